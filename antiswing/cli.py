@@ -1,0 +1,66 @@
+"""The `antiswing` command line: one module per subcommand under antiswing/commands/.
+
+Exit status 0 on success, 2 on a usage error, 1 on a runtime error with one clear line on
+stderr (a traceback only with --debug), as CONTRACTS §3 fixes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from antiswing import __version__
+from antiswing.errors import AntiswingError
+
+# Subcommand modules, each with `register(subparsers)`; the parser it adds sets `func`.
+COMMANDS = (
+    "antiswing.commands.simulate",
+    "antiswing.commands.demo",
+)
+
+
+class UsageError(AntiswingError):
+    """Raised by a command for a usage problem argparse could not see (exit status 2)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="antiswing", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"antiswing {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(name).register(subparsers)
+    return parser
+
+
+def print_json(document) -> None:
+    """Print exactly one JSON document on stdout (the --json contract)."""
+    sys.stdout.write(json.dumps(document, indent=2, allow_nan=False) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as exc:
+        if args.debug:
+            raise
+        print(f"antiswing {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except (AntiswingError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"antiswing {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

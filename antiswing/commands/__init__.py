@@ -1,0 +1,1 @@
+"""antiswing/commands."""

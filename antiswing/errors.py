@@ -1,0 +1,41 @@
+"""Every exception antiswing raises, in one place (low-level errors are mapped at the boundary)."""
+
+
+class AntiswingError(Exception):
+    """Base of every error antiswing raises on purpose."""
+
+
+class ConfigError(AntiswingError, ValueError):
+    """A crane parameter file or a config value is invalid; the message names the field."""
+
+
+class RecordingError(AntiswingError, ValueError):
+    """A recording (CSV or sidecar) is unreadable or invalid; the message names the line or column."""
+
+
+class InputError(AntiswingError, ValueError):
+    """A command-line or API argument is invalid; the message names the argument."""
+
+
+class InfeasibleError(AntiswingError, ValueError):
+    """A requested trajectory or maneuver cannot be realised (limits, travel range)."""
+
+
+class SimulationError(AntiswingError, RuntimeError):
+    """The simulation diverged or was asked for something it cannot do."""
+
+
+class DriverError(AntiswingError, OSError):
+    """A hardware or simulated driver failed (link lost, wrong state)."""
+
+
+class ProtocolError(DriverError):
+    """A frame on the serial wire is corrupted or unexpected."""
+
+
+class SafetyError(AntiswingError, RuntimeError):
+    """A command was refused for safety (e-stop latched, outside soft limits)."""
+
+
+class IdentificationError(AntiswingError, ValueError):
+    """Identification or model fitting cannot proceed on the given data."""
