@@ -1,0 +1,21 @@
+"""Rail tilt: the jib is not level, so gravity pulls the trolley along it with a constant force."""
+
+from antiswing.sim import layout as ix
+from antiswing.sim.effects.base import Effect, Param
+
+
+class RailTilt(Effect):
+    name = "rail_tilt"
+    axes = ("x",)
+    physics = ("the jib is tilted by a small angle α: the trolley feels a constant force "
+               "−M g sin α along the rail whatever its speed")
+    params = (
+        Param("tilt_rad", "rad", -0.2, 0.2, 0.0, 0.03, "tilt, positive when the tip is lower"),
+    )
+
+    def apply(self, p, axis, values):
+        # the kernel subtracts M g sin(RAIL_TILT) on x: a lowered tip pulls toward +x
+        p[ix.RAIL_TILT] = -values["tilt_rad"]
+
+
+EFFECT = RailTilt()
