@@ -39,3 +39,10 @@ class SafetyError(AntiswingError, RuntimeError):
 
 class IdentificationError(AntiswingError, ValueError):
     """Identification or model fitting cannot proceed on the given data."""
+
+
+class MissingColumnError(RecordingError, KeyError):
+    """A recording has no column of the requested name; the message lists the columns it has."""
+
+    def __str__(self) -> str:  # KeyError would print the message with quotes around it
+        return str(self.args[0]) if self.args else ""
