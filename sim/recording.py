@@ -313,7 +313,8 @@ def _check_table(table: np.ndarray, names: tuple[str, ...], required: tuple[str,
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         i = bad[0] + 1
-        raise RecordingError(f"{where(i)}: t = {t[i]!r} does not increase (previous {t[i - 1]!r})")
+        raise RecordingError(f"{where(i)}: t = {float(t[i])!r} does not increase "
+                             f"(previous {float(t[i - 1])!r})")
 
 
 def _file_lines(path: Path, numbers: np.ndarray) -> Callable[[int], str]:
