@@ -21,7 +21,7 @@ from antiswing.sim.model import rigid_body, solve4
 _DRIVE_AXES = (0, 1)  # generalized coordinates with a drive and friction: x, gamma
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _scale(p, axis):
     """Generalized force per volt on a drive: M·Kmx for the trolley, J₀·Kmγ for the jib."""
     if axis == 0:
@@ -29,19 +29,21 @@ def _scale(p, axis):
     return p[ix.J0] * p[ix.KMG]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _block(axis):
     return ix.FRIC_X if axis == 0 else ix.FRIC_G
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bump(p, block, position):
+    if p[block + ix.F_BUMP] == 0.0:
+        return 0.0  # skip the exponential: this runs four times per RK4 stage
     width = p[block + ix.F_BUMP_W]
     offset = (position - p[block + ix.F_BUMP_AT]) / width
     return p[block + ix.F_BUMP] * math.exp(-offset * offset)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def has_static_friction(p, axis):
     """True when the drive has any friction level at zero speed, so it can stick."""
     k = _block(axis)
@@ -49,13 +51,15 @@ def has_static_friction(p, axis):
             + p[k + ix.F_STRIBECK] + abs(p[k + ix.F_BUMP])) > 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def friction_voltage(p, axis, direction, velocity, position):
     """Friction [V] while slipping in `direction` (±1); it points along the motion (eq. 18, signs
     derived so that u = V + Ff makes ẍ = Km·V, eq. 22)."""
     k = _block(axis)
-    ratio = velocity / p[k + ix.F_VSTRIBECK]
-    level = p[k + ix.F_STRIBECK] * math.exp(-ratio * ratio) + _bump(p, k, position)
+    level = _bump(p, k, position)
+    if p[k + ix.F_STRIBECK] != 0.0:
+        ratio = velocity / p[k + ix.F_VSTRIBECK]
+        level += p[k + ix.F_STRIBECK] * math.exp(-ratio * ratio)
     if direction > 0:
         return p[k + ix.F_CP] + level + p[k + ix.F_BP] * velocity
     return -(p[k + ix.F_CN] + level) + p[k + ix.F_BN] * velocity
@@ -72,7 +76,7 @@ def breakaway_voltage(p, axis, direction, position):
     return level + _bump(p, k, position)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _command(inputs, p, sub_index, delay_subs, n_sub, axis):
     """Command voltage reaching a drive at a global sub-step index: delayed by a whole number of
     sub-steps (zero before the record starts, the crane was at rest), then clipped."""
@@ -85,7 +89,7 @@ def _command(inputs, p, sub_index, delay_subs, n_sub, axis):
     return min(max(inputs[k, axis], -limit), limit)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _assemble(s, vx, vg, L_ddot, p, A, rhs):
     """Mass matrix and right-hand side (bias + drives + effects + friction of slipping drives)."""
     rigid_body(s[ix.X:ix.L], s[ix.XD:ix.LD], s[ix.L], s[ix.LD], L_ddot, p, A, rhs)
@@ -96,7 +100,8 @@ def _assemble(s, vx, vg, L_ddot, p, A, rhs):
     rhs[0] += _scale(p, 0) * vx
     rhs[1] += _scale(p, 1) * vg
     # rail tilt: the trolley feels a constant gravity component along -x of the jib
-    rhs[0] -= p[ix.M_TROLLEY] * p[ix.GRAV] * math.sin(p[ix.RAIL_TILT])
+    if p[ix.RAIL_TILT] != 0.0:
+        rhs[0] -= p[ix.M_TROLLEY] * p[ix.GRAV] * math.sin(p[ix.RAIL_TILT])
     inertia = p[ix.M_LOAD] * s[ix.L] * s[ix.L]
     phid, thetad = s[ix.PHID], s[ix.THETAD]
     rhs[2] -= inertia * (p[ix.SWING_DAMP_PHI] * phid + p[ix.SWING_DRAG_PHI] * abs(phid) * phid)
@@ -114,11 +119,13 @@ def _assemble(s, vx, vg, L_ddot, p, A, rhs):
                                                         s[ix.X + axis])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_constrained(s, p, A, rhs, work_A, work_b, qdd):
     """q̈ with every stuck drive's acceleration held at zero."""
-    work_A[:, :] = A
-    work_b[:] = rhs
+    for i in range(4):  # explicit loops: numba's slice assignment costs ~100 ns here
+        work_b[i] = rhs[i]
+        for k in range(4):
+            work_A[i, k] = A[i, k]
     for axis in _DRIVE_AXES:
         if s[ix.MODE_X + axis] == 0.0 and has_static_friction(p, axis):
             for k in range(4):
@@ -128,7 +135,7 @@ def _solve_constrained(s, p, A, rhs, work_A, work_b, qdd):
     solve4(work_A, work_b, qdd)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _derivative(s, vx, vg, L_ddot, p, A, rhs, work_A, work_b, qdd, out):
     _assemble(s, vx, vg, L_ddot, p, A, rhs)
     _solve_constrained(s, p, A, rhs, work_A, work_b, qdd)
@@ -143,7 +150,7 @@ def _derivative(s, vx, vg, L_ddot, p, A, rhs, work_A, work_b, qdd, out):
     out[ix.MODE_G] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update_modes(s, vx, vg, L_ddot, p, A, rhs, work_A, work_b, qdd):
     """Karnopp switching at a sub-step boundary (see the module docstring)."""
     for axis in _DRIVE_AXES:

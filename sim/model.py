@@ -37,7 +37,7 @@ def load_position(x, phi, theta, L):
             -L * math.cos(phi) * math.cos(theta))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rigid_body(q, qd, L, L_dot, L_ddot, p, A, b):
     """Fill the mass matrix A (4×4) and the bias b (4) of the rigid crane; no drive or friction."""
     x, phi, theta = q[0], q[2], q[3]
@@ -105,7 +105,7 @@ def energy(s, p):
     return kinetic + m * g * Pz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def solve4(A, b, out):
     """Solve the 4×4 system A out = b by Gaussian elimination with partial pivoting (A, b spoilt)."""
     n = 4
