@@ -321,28 +321,44 @@ def _file_lines(path: Path, numbers: np.ndarray) -> Callable[[int], str]:
     return lambda i: str(path) if i < 0 else f"{path} line {numbers[i]}"
 
 
-def _body(path: Path, text: str, width: int, unfinished: bool) -> tuple[list[str], np.ndarray]:
-    """Non-blank data lines and their line numbers in the file; drops a torn last line."""
-    lines = text.replace("\r\n", "\n").split("\n")
-    terminated = lines[-1] == ""
-    lines = lines[1:-1] if terminated else lines[1:]
-    numbers = np.arange(2, len(lines) + 2)
-    keep = [i for i, line in enumerate(lines) if line.strip()]
-    lines, numbers = [lines[i] for i in keep], numbers[keep]
-    counts = np.fromiter((line.count(",") + 1 for line in lines), dtype=int, count=len(lines))
-    torn = not terminated and len(lines) > 0 and (counts[-1] != width or unfinished)
-    if torn:
-        # A crash mid-write leaves a last line without its newline; a recording whose writer
-        # never closed may have it cut inside a number, so it is dropped even if it parses.
-        warnings.warn(f"{path} line {numbers[-1]}: incomplete last line dropped "
-                      "(the recording was cut off)", RuntimeWarning, stacklevel=4)
-        lines, numbers, counts = lines[:-1], numbers[:-1], counts[:-1]
-    bad = np.flatnonzero(counts != width)
-    if bad.size:
-        i = bad[0]
-        raise RecordingError(f"{path} line {numbers[i]}: {counts[i]} fields, "
-                             f"the header has {width}")
-    return lines, numbers
+def _data_lines(path: Path, text: str, width: int, unfinished: bool) -> list[str]:
+    """The lines after the header (line i is file line i + 2), without a torn last line."""
+    lines = (text.replace("\r\n", "\n") if "\r" in text else text).split("\n")[1:]
+    last = lines.pop()                     # "" when the file ends with a newline, as it should
+    if last.strip():
+        if unfinished or last.count(",") + 1 != width:
+            # A crash mid-write leaves a last line without its newline; a recording whose
+            # writer never closed may have it cut inside a number, so it goes even if it parses.
+            warnings.warn(f"{path} line {len(lines) + 2}: incomplete last line dropped "
+                          "(the recording was cut off)", RuntimeWarning, stacklevel=4)
+        else:
+            lines.append(last)
+    return lines
+
+
+def _parse(path: Path, lines: list[str], names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The table and the file line number of each row. One numpy parse does it; the slow scan
+    runs only to name what is wrong, or when blank lines shift the numbering."""
+    width = len(names)
+    if lines and lines[0].strip():
+        try:
+            table = np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2, comments=None)
+            if table.shape == (len(lines), width):
+                return table, np.arange(2, len(lines) + 2)
+        except ValueError:
+            pass
+    numbers = np.array([i + 2 for i, line in enumerate(lines) if line.strip()], dtype=int)
+    kept = [lines[n - 2] for n in numbers]
+    for line, lineno in zip(kept, numbers):
+        if line.count(",") + 1 != width:
+            raise RecordingError(f"{path} line {lineno}: {line.count(',') + 1} fields, "
+                                 f"the header has {width}")
+    if not kept:
+        return np.empty((0, width)), numbers
+    try:
+        return np.loadtxt(kept, delimiter=",", dtype=float, ndmin=2, comments=None), numbers
+    except ValueError as exc:
+        raise _bad_cell(path, kept, numbers, names, exc) from None
 
 
 def _read_sidecar(csv_path: Path) -> tuple[CraneConfig | None, dict[str, Any]]:
@@ -378,12 +394,8 @@ def _read_table(path: str | Path, required: tuple[str, ...]) -> tuple[Recording,
     header_line = text.split("\n", 1)[0].rstrip("\r")
     names = _header(path, header_line, required)
     unfinished = "start_time" in meta and "end_time" not in meta
-    lines, numbers = _body(path, text, len(names), unfinished)
-    try:
-        table = np.loadtxt(lines, delimiter=",", dtype=float, ndmin=2) if lines \
-            else np.empty((0, len(names)))
-    except ValueError as exc:
-        raise _bad_cell(path, lines, numbers, names, exc) from None
+    lines = _data_lines(path, text, len(names), unfinished)
+    table, numbers = _parse(path, lines, names)
     _check_table(table, names, required, _file_lines(path, numbers))
     data = {name: np.ascontiguousarray(table[:, i]) for i, name in enumerate(names)}
     return Recording(path, data, config, meta), numbers

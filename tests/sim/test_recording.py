@@ -200,6 +200,7 @@ def test_write_recording_refuses_bad_columns(tmp_path, edit, named):
      "line 3, column 'gamma': not a number: 'zero'"),
     (rows("0,0,0,0,0,0,0", "0.01,0,0,0,,0,0"), "line 3, column 'theta': not a number: ''"),
     (rows("0,0,0,0,0,0,0", "0.01,1_000,0,0,0,0,0"), "line 3, column 'x': not a number"),
+    (rows("0,0,0,0,0,0,0", "0.01,0,0,0,0,0,0 # note"), "line 3, column 'u_gamma': not a"),
     (rows("0,0,0,0,0,0,0", "0.01,0,0,nan,0,0,0"), "line 3, column 'phi': must be finite"),
     (rows("0,0,0,0,0,0,0", "0.01,0,0,0,0,-inf,0"), "line 3, column 'u_x': must be finite"),
     (rows("0,0,0,0,0,0,0", "0.01,0,0,0,0,0", "0.02,0,0,0,0,0,0"), "line 3: 6 fields, the header has 7"),
@@ -257,9 +258,17 @@ def test_jitter_and_gaps_in_t_are_fine(tmp_path):
 
 def test_torn_last_line_is_dropped_with_a_warning(tmp_path):
     path = write_csv(tmp_path, rows("0,0,0,0,0,0,0", "0.01,0,0,0,0,0,0") + "0.02,0,0.1")
-    with pytest.warns(RuntimeWarning, match="line 4: incomplete last line dropped"):
+    with pytest.warns(RuntimeWarning, match="line 4: incomplete last line dropped") as record:
         rec = read_recording(path)
     assert len(rec) == 2
+    assert record[0].filename == __file__                  # the warning points at the caller
+
+
+def test_trailing_whitespace_without_newline_is_not_a_torn_line(tmp_path):
+    path = write_csv(tmp_path, rows("0,0,0,0,0,0,0", "0.01,0,0,0,0,0,0") + "  ")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert len(read_recording(path)) == 2
 
 
 def test_a_torn_line_in_the_middle_is_an_error(tmp_path):
