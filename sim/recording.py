@@ -119,14 +119,18 @@ class RecordingWriter:
         self.config = config
         self.rows = 0
         self._recording = _recording_meta(meta, self.columns)
+        if not 0.0 <= sync_interval_s <= 1.0:
+            raise RecordingError(f"sync_interval_s must be within [0, 1] s (a crash may lose at "
+                                 f"most the last second), got {sync_interval_s!r}")
         self._sync_interval = float(sync_interval_s)
         self._last_t = -math.inf
         _write_json_atomically(self.sidecar, _sidecar_document(config, self._recording))
         try:
             self._file = open(self.path, "w", encoding="utf-8", newline="\n")
             self._file.write(",".join(self.columns) + "\n")
-            self._sync()
+            self.sync()
         except OSError as exc:
+            self.sidecar.unlink(missing_ok=True)     # no sidecar without its CSV
             raise RecordingError(f"cannot write recording {self.path}: {exc.strerror or exc}") \
                 from exc
 
@@ -140,7 +144,11 @@ class RecordingWriter:
     def closed(self) -> bool:
         return self._file.closed
 
-    def _sync(self) -> None:
+    def sync(self) -> None:
+        """Flush and fsync now; `write` does it by itself every `sync_interval_s` while rows
+        arrive, so only a caller that pauses for long between rows needs this."""
+        if self.closed:
+            raise RecordingError(f"{self.path}: recording is closed")
         self._file.flush()
         os.fsync(self._file.fileno())
         self._last_sync = time.monotonic()
@@ -171,7 +179,7 @@ class RecordingWriter:
             self._file.write(line)
             self._file.flush()
             if time.monotonic() - self._last_sync >= self._sync_interval:
-                self._sync()
+                self.sync()
         except OSError as exc:
             raise RecordingError(f"cannot write recording {self.path}: {exc.strerror or exc}") \
                 from exc
@@ -183,7 +191,7 @@ class RecordingWriter:
         if self.closed:
             return
         try:
-            self._sync()
+            self.sync()
         finally:
             self._file.close()
         self._recording.update(end_time=_now_iso(), rows=self.rows)

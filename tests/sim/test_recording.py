@@ -142,6 +142,8 @@ def test_writer_refuses_writes_after_close(tmp_path):
     writer.close()                                       # idempotent
     with pytest.raises(RecordingError, match="closed"):
         writer.write(GOOD_ROW)
+    with pytest.raises(RecordingError, match="closed"):
+        writer.sync()
 
 
 @pytest.mark.parametrize("extras, named", [
@@ -157,6 +159,12 @@ def test_writer_refuses_bad_column_names(tmp_path, extras, named):
     assert not (tmp_path / "r.csv").exists()
 
 
+@pytest.mark.parametrize("interval", [-0.1, 1.5, math.nan])
+def test_writer_refuses_a_sync_interval_beyond_a_second(tmp_path, interval):
+    with pytest.raises(RecordingError, match="sync_interval_s"):
+        RecordingWriter(tmp_path / "r.csv", None, sync_interval_s=interval)
+
+
 def test_writer_refuses_a_csv_named_like_its_sidecar(tmp_path):
     with pytest.raises(RecordingError, match=r"\.json"):
         RecordingWriter(tmp_path / "r.json", None)
@@ -170,6 +178,10 @@ def test_writer_refuses_metadata_json_cannot_hold(tmp_path):
 def test_writer_names_an_unwritable_place(tmp_path):
     with pytest.raises(RecordingError, match="no_such_dir"):
         RecordingWriter(tmp_path / "no_such_dir" / "r.csv", None)
+    (tmp_path / "taken.csv").mkdir()                     # a directory where the CSV should go
+    with pytest.raises(RecordingError, match="cannot write recording .*taken.csv"):
+        RecordingWriter(tmp_path / "taken.csv", None)
+    assert not (tmp_path / "taken.json").exists()         # no sidecar left without its CSV
 
 
 @pytest.mark.parametrize("edit, named", [
