@@ -277,13 +277,11 @@ def config_from_dict(data: Any) -> CraneConfig:
                        _effects_section(data.get("effects", {})), dict(recording))
 
 
-def _reject_constant(token: str) -> float:
-    raise ConfigError(f"{token} is not a number JSON allows")
-
-
 def loads_config(text: str, source: str = "<string>") -> CraneConfig:
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        # NaN and Infinity parse (Python's json allows them) so that the range check below
+        # refuses them with the field's name
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{source}: not valid JSON: {exc.msg} at line {exc.lineno} "
                           f"column {exc.colno}") from exc
