@@ -332,7 +332,7 @@ def _file_lines(path: Path, numbers: np.ndarray) -> Callable[[int], str]:
 def _data_lines(path: Path, text: str, width: int, unfinished: bool) -> list[str]:
     """The lines after the header (line i is file line i + 2), without a torn last line."""
     lines = (text.replace("\r\n", "\n") if "\r" in text else text).split("\n")[1:]
-    last = lines.pop()                     # "" when the file ends with a newline, as it should
+    last = lines.pop() if lines else ""    # "" when the file ends with a newline, as it should
     if last.strip():
         if unfinished or last.count(",") + 1 != width:
             # A crash mid-write leaves a last line without its newline; a recording whose

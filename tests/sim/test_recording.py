@@ -221,6 +221,7 @@ def test_write_recording_refuses_bad_columns(tmp_path, edit, named):
     (rows("0,0,0,0,0,0,0", "0,0,0,0,0,0,0"), "line 3: t = 0.0 does not increase"),
     (rows("0,0,0,0,0,0,0"), "at least 2 rows, it has 1"),
     (HEADER + "\n", "at least 2 rows, it has 0"),
+    (HEADER, "at least 2 rows, it has 0"),
 ])
 def test_reader_refuses_with_the_place_named(tmp_path, text, message):
     path = write_csv(tmp_path, text)
@@ -407,3 +408,18 @@ def test_inputs_need_only_time_and_voltages(tmp_path):
 def test_bad_inputs_are_refused_with_the_place_named(tmp_path, text, message):
     with pytest.raises(RecordingError, match=message):
         read_inputs(write_csv(tmp_path, text))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.text(alphabet="0123456789.,-+e nai\n\r#_x", max_size=300))
+def test_any_text_is_read_or_refused_cleanly(tmp_path_factory, body):
+    path = tmp_path_factory.mktemp("fuzz") / "r.csv"
+    path.write_text(HEADER + "\n" + body, encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            rec = read_recording(path)
+        except RecordingError:
+            return
+    assert len(rec) >= 2 and np.all(np.diff(rec.t) > 0)
+    assert all(np.isfinite(rec[name]).all() for name in REQUIRED_COLUMNS)
