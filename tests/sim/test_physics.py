@@ -171,9 +171,9 @@ def _relative_errors(eps_x, eps_g, x0=0.5):
 # order. The tolerances are the leading coefficient measured once with a 1.5x margin, and the
 # order itself is checked by halving the amplitude.
 @pytest.mark.parametrize("eps_x,eps_g,order,tolerance", [
-    (0.25, 0.0, 2, (1e-3, 0.0, 1.2e-2, 0.0)),      # φ ≈ 4.3°
-    (0.0, 0.25, 2, (2e-2, 2e-3, 1.5e-3, 1.1e-2)),  # θ ≈ 1.1°; x, φ absolute (centrifugal)
-    (0.075, 0.25, 1, (0.3, 0.26, 0.06, 0.13)),     # both: x pushed outward by x γ̇²
+    (0.25, 0.0, 2, (6.6e-4, 0.0, 8.6e-3, 0.0)),       # φ ≈ 4.3°
+    (0.0, 0.25, 2, (1.4e-2, 1.6e-3, 1.5e-3, 4.9e-3)),  # θ ≈ 1.1°; x [m], φ [rad] absolute
+    (0.075, 0.25, 1, (0.22, 0.21, 0.06, 0.13)),        # both: x pushed outward by x γ̇²
 ])
 def test_small_motions_match_the_linear_model(eps_x, eps_g, order, tolerance):
     errors = _relative_errors(eps_x, eps_g)
@@ -201,7 +201,7 @@ def _energy_drift(substeps):
 
 def test_frictionless_unforced_motion_conserves_energy_to_integrator_accuracy():
     drift, states = _energy_drift(substeps=2)
-    assert drift < 1e-6
+    assert drift < 1e-8
     assert np.ptp(states[:, ix.PHI]) > 1.0 and np.ptp(states[:, ix.X]) > 1.0  # it did move
     finer, _ = _energy_drift(substeps=4)
     assert finer < drift / 8  # RK4: halving the step divides the error by ~16
