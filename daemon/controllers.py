@@ -1,0 +1,357 @@
+"""Tracking PD plus anti-swing laws as pure, clock-free controllers: update(t, measurement, reference).
+
+Every law works in the paper's normalised coordinates (x/L, τ = t/T, a = 4π²), so one design
+holds for every cable length and load mass; the conversions (10)-(12), (16)-(17) turn the
+normalised actions into volts. Rotation is handled as translation through y = −xγ (13)-(15) at
+the present trolley radius, so the same swing law damps θ.
+
+Inputs (SI units), the contract with the daemon's 100 Hz loop:
+  update(t, measurement, reference)
+  t                 [s]    sample time; must increase from call to call
+  measurement       dict   x [m], gamma [rad], phi [rad], theta [rad] (encoder readings only: every
+                           rate is estimated here by a filtered backward difference)
+  reference         dict   x_ref [m], gamma_ref [rad] (required for feedback controllers);
+                           x_ref_dot [m/s], gamma_ref_dot [rad/s] (default 0);
+                           x_ref_ddot [m/s²], gamma_ref_ddot [rad/s²] (used by "none" only)
+Output: Voltages(u_x, u_gamma) [V], clipped to the configured voltage limit.
+
+Swing-law sign (see damping.py): V = V_pd + Vs with Vs = Kdel·φ(τ − τdel) for "delay" (Kdel =
+−90 as the paper prints), Vs = −Kdel·(Kp φd + Kd φd′) for "delay2" (its delayed swing subtracted
+from the position reference; Kdel = +0.33), Vs = Kp_s φ + Kd_s φ′ for "swing_pd".
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from typing import NamedTuple
+
+from antiswing.daemon.friction_comp import FrictionCompensator
+from antiswing.errors import InputError
+
+MEASUREMENT_KEYS = ("x", "gamma", "phi", "theta")
+REFERENCE_KEYS = ("x_ref", "gamma_ref")
+OPTIONAL_REFERENCE_KEYS = ("x_ref_dot", "gamma_ref_dot", "x_ref_ddot", "gamma_ref_ddot")
+
+
+class Voltages(NamedTuple):
+    u_x: float
+    u_gamma: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Scaling:
+    """The crane numbers the normalisation needs (eqs. 5, 10-12, 16-17)."""
+
+    length: float
+    period: float
+    gravity: float
+    mt: float          # m/M
+    Mr: float          # M/J0
+    mr: float          # m/J0
+    kmx: float
+    kmg: float
+    v_limit: float
+
+    @classmethod
+    def from_config(cls, config) -> "Scaling":
+        c = config.crane
+        return cls(c.cable_length_m, c.swing_period_s, c.gravity_ms2,
+                   c.load_mass_kg / c.trolley_mass_kg, c.trolley_mass_kg / c.jib_inertia_kgm2,
+                   c.load_mass_kg / c.jib_inertia_kgm2, c.motor_gain_x, c.motor_gain_gamma,
+                   c.voltage_limit_v)
+
+    def x_volts(self, action: float, phi: float) -> float:
+        """Trolley volts for a normalised action V̄x (16)."""
+        return (self.length / self.period ** 2 * action + self.mt * self.gravity * phi) / self.kmx
+
+    def gamma_volts(self, action: float, x: float, theta: float) -> float:
+        """Jib volts for a normalised slew action V̄γ = γ″ (from 11; with V̄γ = −(L/x)V̄y it is 17)."""
+        inertia = 1.0 + self.Mr * x * x
+        return (inertia / self.period ** 2 * action - self.mr * self.gravity * x * theta) / self.kmg
+
+
+class Differentiator:
+    """Rate of an encoder signal: backward difference through a first-order low-pass filter.
+    The filter's lag (about its time constant) adds to the loop's delay: keep it short."""
+
+    def __init__(self, filter_s: float):
+        self.filter_s = filter_s
+        self.reset()
+
+    def reset(self) -> None:
+        self._t = self._value = None
+        self.rate = 0.0
+
+    def update(self, t: float, value: float) -> float:
+        if self._t is not None:
+            dt = t - self._t
+            raw = (value - self._value) / dt
+            self.rate += dt / (self.filter_s + dt) * (raw - self.rate)
+        self._t, self._value = t, value
+        return self.rate
+
+
+class DelayLine:
+    """(value, rate) as they were `delay_s` ago, linearly interpolated between samples; before
+    the first sample it returns the first sample (the swing was what it was at start)."""
+
+    def __init__(self, delay_s: float):
+        self.delay_s = delay_s
+        self._samples: collections.deque = collections.deque()
+
+    def reset(self) -> None:
+        self._samples.clear()
+
+    def push_and_get(self, t: float, value: float, rate: float) -> tuple[float, float]:
+        samples = self._samples
+        samples.append((t, value, rate))
+        target = t - self.delay_s
+        while len(samples) > 1 and samples[1][0] <= target:
+            samples.popleft()
+        t0, v0, r0 = samples[0]
+        if len(samples) == 1 or target <= t0:
+            return v0, r0
+        t1, v1, r1 = samples[1]
+        w = (target - t0) / (t1 - t0)
+        return v0 + w * (v1 - v0), r0 + w * (r1 - r0)
+
+
+class NoSwing:
+    """No anti-swing action."""
+
+    def __call__(self, t: float, angle: float, rate: float) -> float:
+        return 0.0
+
+    def reset(self) -> None:
+        pass
+
+
+class DelaySwing(NoSwing):
+    """First delayed-feedback law (32): Vs = Kdel·φ(τ − τdel)."""
+
+    def __init__(self, k_del: float, tau_del: float, period: float):
+        self.k_del, self.tau_del = k_del, tau_del
+        self.line = DelayLine(tau_del * period)
+
+    def __call__(self, t, angle, rate):
+        delayed, _ = self.line.push_and_get(t, angle, rate)
+        return self.k_del * delayed
+
+    def reset(self):
+        self.line.reset()
+
+
+class Delay2Swing(DelaySwing):
+    """Second law (Fig. 7): the delayed swing corrects the position reference by −Kdel·φd, so the
+    tracking PD adds −Kdel·(Kp φd + Kd φd′)."""
+
+    def __init__(self, k_del: float, tau_del: float, period: float, kp: float, kd: float):
+        super().__init__(k_del, tau_del, period)
+        self.kp, self.kd = kp, kd
+
+    def __call__(self, t, angle, rate):
+        delayed, delayed_rate = self.line.push_and_get(t, angle, rate)
+        return -self.k_del * (self.kp * delayed + self.kd * delayed_rate)
+
+
+class SwingPD(NoSwing):
+    """PD on swing angle and rate: Vs = Kp_s φ + Kd_s φ′."""
+
+    def __init__(self, kp_swing: float, kd_swing: float):
+        self.kp_swing, self.kd_swing = kp_swing, kd_swing
+
+    def __call__(self, t, angle, rate):
+        return self.kp_swing * angle + self.kd_swing * rate
+
+
+class FuzzySwing(NoSwing):
+    """The fuzzy law (fuzzy.FuzzyLaw) on (φ, φ′)."""
+
+    def __init__(self, law):
+        self.law = law
+
+    def __call__(self, t, angle, rate):
+        return self.law(angle, rate)
+
+
+def _read(source: dict, key: str, what: str) -> float:
+    try:
+        value = source[key]
+    except KeyError:
+        raise InputError(f"{what} is missing {key!r}") from None
+    except TypeError:
+        raise InputError(f"{what} must be a dict, got {type(source).__name__}") from None
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise InputError(f"{what} {key!r} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _optional(source: dict, key: str, what: str) -> float:
+    return _read(source, key, what) if key in source else 0.0
+
+
+class _Loop:
+    """What every controller shares: time checks, encoder rates, friction compensation, clipping."""
+
+    def __init__(self, name: str, scaling: Scaling, rate_filter_s: float,
+                 comp_x: FrictionCompensator | None, comp_gamma: FrictionCompensator | None):
+        self.name, self.scaling = name, scaling
+        self.comp_x, self.comp_gamma = comp_x, comp_gamma
+        self.rates = {key: Differentiator(rate_filter_s) for key in MEASUREMENT_KEYS}
+        self._t = None
+        self._last: dict[str, float] = {}
+
+    def reset(self) -> None:
+        self._t = None
+        self._last = {}
+        for rate in self.rates.values():
+            rate.reset()
+
+    def state(self) -> dict:
+        return {"controller": self.name, "t": self._t, **self._last}
+
+    def _measure(self, t, measurement) -> tuple[float, dict, dict]:
+        if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
+            raise InputError(f"controller time t must be a finite number, got {t!r}")
+        if self._t is not None and t <= self._t:
+            raise InputError(f"controller time t must increase: got {t} after {self._t}")
+        values = {key: _read(measurement, key, "measurement") for key in MEASUREMENT_KEYS}
+        self._t = float(t)
+        rates = {key: self.rates[key].update(t, values[key]) for key in MEASUREMENT_KEYS}
+        return float(t), values, rates
+
+    def _finish(self, u_x: float, u_gamma: float, rates: dict, extra: dict) -> Voltages:
+        fx = self.comp_x.volts(rates["x"], u_x) if self.comp_x else 0.0
+        fg = self.comp_gamma.volts(rates["gamma"], u_gamma) if self.comp_gamma else 0.0
+        limit = self.scaling.v_limit
+        out = Voltages(min(max(u_x + fx, -limit), limit), min(max(u_gamma + fg, -limit), limit))
+        self._last = {"u_x": out.u_x, "u_gamma": out.u_gamma, "friction_x": fx,
+                      "friction_gamma": fg, **{f"{k}_dot": v for k, v in rates.items()}, **extra}
+        return out
+
+
+class OpenLoop(_Loop):
+    """"none": no feedback; the reference acceleration fed forward through the drive gains
+    (zero volts when the reference is still), optionally with friction compensation."""
+
+    def update(self, t, measurement, reference) -> Voltages:
+        t, m, rates = self._measure(t, measurement)
+        s = self.scaling
+        u_x = _optional(reference, "x_ref_ddot", "reference") / s.kmx
+        u_g = (1.0 + s.Mr * m["x"] ** 2) * _optional(reference, "gamma_ref_ddot", "reference") / s.kmg
+        return self._finish(u_x, u_g, rates, {})
+
+
+class CraneController(_Loop):
+    """Tracking PD (27) on both axes plus a swing law per axis, in normalised coordinates."""
+
+    def __init__(self, name, scaling, law_x, law_gamma, kp=100.0, kd=20.0, rate_filter_s=0.02,
+                 comp_x=None, comp_gamma=None, x_floor_m=0.05):
+        super().__init__(name, scaling, rate_filter_s, comp_x, comp_gamma)
+        self.law_x, self.law_gamma = law_x, law_gamma
+        self.kp, self.kd, self.x_floor_m = kp, kd, x_floor_m
+
+    def reset(self) -> None:
+        super().reset()
+        self.law_x.reset()
+        self.law_gamma.reset()
+
+    def update(self, t, measurement, reference) -> Voltages:
+        t, m, rates = self._measure(t, measurement)
+        x_ref = _read(reference, "x_ref", "reference")
+        gamma_ref = _read(reference, "gamma_ref", "reference")
+        s, kp, kd = self.scaling, self.kp, self.kd
+        length, period = s.length, s.period
+        # trolley: e, e′ in cable lengths and normalised time
+        e_x = (x_ref - m["x"]) / length
+        e_x_rate = (_optional(reference, "x_ref_dot", "reference") - rates["x"]) * period / length
+        swing_x = self.law_x(t, m["phi"], rates["phi"] * period)
+        u_x = s.x_volts(kp * e_x + kd * e_x_rate + swing_x, m["phi"])
+        # jib: y = −xγ at the present radius (kept off the slewing axis, where y loses γ)
+        radius = math.copysign(max(abs(m["x"]), self.x_floor_m), m["x"])
+        e_g = gamma_ref - m["gamma"]
+        e_g_rate = (_optional(reference, "gamma_ref_dot", "reference") - rates["gamma"]) * period
+        swing_y = self.law_gamma(t, m["theta"], rates["theta"] * period)
+        action_g = kp * e_g + kd * e_g_rate - length / radius * swing_y
+        u_g = s.gamma_volts(action_g, radius, m["theta"])
+        return self._finish(u_x, u_g, rates, {"e_x": e_x * length, "e_gamma": e_g,
+                                              "swing_x": swing_x, "swing_y": swing_y})
+
+
+# --- registry ---------------------------------------------------------------------------------
+COMMON_PARAMS = {"kp": 100.0, "kd": 20.0, "rate_filter_s": 0.02, "x_floor_m": 0.05,
+                 "friction_compensation": False, "comp_zero_band": 0.002, "comp_slope": 20.0}
+LAW_PARAMS = {
+    "none": {},
+    "pd": {},
+    "delay": {"k_del": -90.0, "tau_del": 0.1},
+    "delay2": {"k_del": 0.33, "tau_del": 0.31},
+    "swing_pd": {"kp_swing": None, "kd_swing": None},     # None: designed by damping.py
+    "fuzzy": {"rules": None, "a": 1 / 3, "b": 2 / 3, "k_phi": None, "k_phid": None, "k_v": None},
+}
+CONTROLLER_NAMES = tuple(LAW_PARAMS)
+_POSITIVE = {"kp", "kd", "rate_filter_s", "x_floor_m", "comp_zero_band", "comp_slope", "tau_del"}
+
+
+def _check_params(name: str, params: dict) -> dict:
+    if name not in LAW_PARAMS:
+        raise InputError(f"unknown controller {name!r} (expected one of {', '.join(LAW_PARAMS)})")
+    allowed = {**COMMON_PARAMS, **LAW_PARAMS[name]}
+    merged = dict(allowed)
+    for key, value in params.items():
+        if key not in allowed:
+            raise InputError(f"unknown parameter {key!r} for controller {name!r} "
+                             f"(known: {', '.join(sorted(allowed))})")
+        if key == "rules" or value is None:
+            merged[key] = value
+            continue
+        if key == "friction_compensation":
+            if not isinstance(value, bool):
+                raise InputError(f"friction_compensation must be true or false, got {value!r}")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            raise InputError(f"controller parameter {key!r} must be a finite number, got {value!r}")
+        elif key in _POSITIVE and value <= 0:
+            raise InputError(f"controller parameter {key!r} must be positive, got {value}")
+        merged[key] = value
+    return merged
+
+
+def _swing_law(name: str, p: dict, scaling: Scaling):
+    if name in ("none", "pd"):
+        return NoSwing()
+    if name == "delay":
+        return DelaySwing(p["k_del"], p["tau_del"], scaling.period)
+    if name == "delay2":
+        return Delay2Swing(p["k_del"], p["tau_del"], scaling.period, p["kp"], p["kd"])
+    if name == "swing_pd":
+        if p["kp_swing"] is None or p["kd_swing"] is None:
+            from antiswing.daemon.damping import design_swing_pd
+            kp_s, kd_s, _ = design_swing_pd(p["kp"], p["kd"])
+            p["kp_swing"] = kp_s if p["kp_swing"] is None else p["kp_swing"]
+            p["kd_swing"] = kd_s if p["kd_swing"] is None else p["kd_swing"]
+        return SwingPD(p["kp_swing"], p["kd_swing"])
+    from antiswing.daemon.fuzzy_design import fuzzy_law
+    return FuzzySwing(fuzzy_law(p["rules"], p["a"], p["b"], p["k_phi"], p["k_phid"], p["k_v"]))
+
+
+def make_controller(name: str, config, **params):
+    """A controller by name (none|pd|delay|delay2|fuzzy|swing_pd) for a crane config; unknown
+    or non-finite parameters are refused with their name. Each call builds a fresh object (one
+    per axis law, so the two delay lines never share history)."""
+    p = _check_params(name, params)
+    scaling = Scaling.from_config(config)
+    comp_x = comp_g = None
+    if p["friction_compensation"]:
+        comp_x = FrictionCompensator.from_axis(config.friction("x"), p["comp_zero_band"],
+                                               p["comp_slope"])
+        comp_g = FrictionCompensator.from_axis(config.friction("gamma"), p["comp_zero_band"],
+                                               p["comp_slope"])
+    label = name + ("+fc" if p["friction_compensation"] else "")
+    if name == "none":
+        return OpenLoop(label, scaling, p["rate_filter_s"], comp_x, comp_g)
+    return CraneController(label, scaling, _swing_law(name, p, scaling),
+                           _swing_law(name, p, scaling), p["kp"], p["kd"], p["rate_filter_s"],
+                           comp_x, comp_g, p["x_floor_m"])

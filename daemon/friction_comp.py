@@ -1,0 +1,64 @@
+"""Friction compensation (eqs. 18-22): add the estimated friction to the linear controller's volts.
+
+Signs (derived, the printed eq. 18 does not survive a check against Fig. 3 and eq. 22): friction
+in volts points along the motion and grows with speed,
+
+    Ff = c⁺ + b⁺ v  (v > ds),   Ff = −c⁻ + b⁻ v  (v < −ds),   Ff = fsh + fs tanh(A V)  (|v| ≤ ds),
+
+so u = V + Ff (22) makes ẍ = Km V (21). Inside the zero-velocity band the stiction term (19)
+follows the sign of the linear action V with a steep but continuous slope A: a hard switch on
+sign(V) would reverse the push each time the error crosses zero, the limit cycle the paper warns
+of. fs, fsh give the breakaway levels s⁺, s⁻ for large |V|: fsh ± fs = ±s^±.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from antiswing.errors import InputError
+
+
+@dataclasses.dataclass(frozen=True)
+class FrictionCompensator:
+    """Compensating volts for one drive (velocity in m/s or rad/s, commands in volts)."""
+
+    c_pos: float
+    c_neg: float
+    b_pos: float
+    b_neg: float
+    s_pos: float
+    s_neg: float
+    zero_band: float = 0.002
+    slope: float = 20.0     # A of eq. (19) [1/V]
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not math.isfinite(value) or value < 0.0:
+                raise InputError(f"friction compensation {field.name} must be finite and "
+                                 f"non-negative, got {value}")
+        if self.zero_band <= 0.0 or self.slope <= 0.0:
+            raise InputError("friction compensation zero_band and slope must be positive")
+
+    @classmethod
+    def from_axis(cls, friction, zero_band: float = 0.002, slope: float = 20.0):
+        """From a config's AxisFriction (configured or identified values)."""
+        return cls(friction.c_pos, friction.c_neg, friction.b_pos, friction.b_neg,
+                   friction.s_pos, friction.s_neg, zero_band, slope)
+
+    def volts(self, velocity: float, command: float) -> float:
+        """Ff [V] to add to the linear command `command` at the measured `velocity`."""
+        if velocity > self.zero_band:
+            return self.c_pos + self.b_pos * velocity
+        if velocity < -self.zero_band:
+            return -self.c_neg + self.b_neg * velocity
+        shift = 0.5 * (self.s_pos - self.s_neg)
+        level = 0.5 * (self.s_pos + self.s_neg)
+        return shift + level * math.tanh(self.slope * command)
+
+    def dead_zone_volts(self) -> float:
+        """Largest |V| for which the compensated command stays below breakaway at rest: the
+        residual error band this compensation leaves: V·(1 + fs·A) < fs near V = 0."""
+        level = 0.5 * (self.s_pos + self.s_neg)
+        return level / (1.0 + level * self.slope)
