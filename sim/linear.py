@@ -59,7 +59,8 @@ def _accelerations(x, phi, theta, vx, vg, params):
 
 def linear_rhs(t, state, u, params: dict) -> np.ndarray:
     """d/dt of (x, γ, φ, θ, ẋ, γ̇, φ̇, θ̇) under eqs. (1)-(4); u = (Vx, Vγ) in volts."""
-    state = np.asarray(state, dtype=float)
+    state = _rows(state)
+    _check_inputs(u)
     x, _, phi, theta = state[:4]
     accel = _accelerations(x, phi, theta, u[0], u[1], params)
     return np.concatenate([state[4:8], np.stack(np.broadcast_arrays(*accel))])
@@ -67,6 +68,7 @@ def linear_rhs(t, state, u, params: dict) -> np.ndarray:
 
 def linear_state_space(config, x0: float) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of eqs. (1)-(4) with the trolley radius frozen at x0 [m] in the coefficients."""
+    _check_radius("x0", x0)
     p = linear_params(config)
     m, M, J0, L, g = (p[k] for k in ("m", "M", "J0", "L", "g"))
     slew = 1.0 + (M / J0) * x0 * x0
@@ -87,7 +89,8 @@ def linear_state_space(config, x0: float) -> tuple[np.ndarray, np.ndarray]:
 def normalised_rhs(tau, state, u, params: dict | None = None) -> np.ndarray:
     """d/dτ of (x̄, γ, φ, θ, x̄′, γ′, φ′, θ′) under eqs. (6)-(9); u = (V̄x, V̄γ), params {"a": …}."""
     a = A_NORMALISED if params is None else params.get("a", A_NORMALISED)
-    state = np.asarray(state, dtype=float)
+    state = _rows(state)
+    _check_inputs(u)
     x, _, phi, theta = state[:4]
     ux, ug = np.broadcast_arrays(u[0], u[1], x)[:2]
     accel = (ux, ug, ux - a * phi, -x * ug - a * theta)
@@ -96,6 +99,7 @@ def normalised_rhs(tau, state, u, params: dict | None = None) -> np.ndarray:
 
 def normalised_state_space(x0_norm: float, a: float = A_NORMALISED) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of eqs. (6)-(9) at a frozen normalised radius x̄0 = x0/L."""
+    _check_radius("x0_norm", x0_norm)
     A = np.zeros((8, 8))
     B = np.zeros((8, 2))
     A[0:4, 4:8] = np.eye(4)
@@ -143,6 +147,17 @@ def _rows(state) -> np.ndarray:
         raise InputError(f"state must have {N_LINEAR_STATE} rows {STATE_NAMES}, "
                          f"got shape {state.shape}")
     return state
+
+
+def _check_inputs(u) -> None:
+    if np.shape(u)[:1] != (2,):
+        raise InputError(f"u must hold the 2 inputs (u_x, u_gamma), got shape {np.shape(u)}")
+
+
+def _check_radius(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) \
+            or not math.isfinite(value):
+        raise InputError(f"{name} must be a finite radius, got {value!r}")
 
 
 def _column(scales: np.ndarray, like) -> np.ndarray:

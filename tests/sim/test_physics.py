@@ -15,6 +15,7 @@ from antiswing.sim.linear import (A_NORMALISED, Normalisation, linear_params, li
                                   linear_state_space, motor_voltages, normalised_actions,
                                   normalised_rhs, normalised_state_space,
                                   slew_action_from_translation, slew_as_translation)
+from antiswing.sim.integrator import derivative
 from antiswing.sim.model import energy
 from antiswing.sim.params import default_config
 from antiswing.sim.plant import as_inputs, simulate
@@ -129,6 +130,47 @@ def test_slewing_at_a_frozen_radius_looks_like_translation():
     assert slew_as_translation(x_norm, 0.1) == pytest.approx(-0.06)
     with pytest.raises(InputError, match="x_norm"):
         slew_action_from_translation(1.0, 0.0)
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda: linear_rhs(0.0, np.zeros(14), (0.0, 0.0), linear_params(CFG)), "8 rows"),
+    (lambda: linear_rhs(0.0, np.zeros(8), (1.0,), linear_params(CFG)), "2 inputs"),
+    (lambda: normalised_rhs(0.0, np.zeros(7), (0.0, 0.0)), "8 rows"),
+    (lambda: normalised_rhs(0.0, np.zeros(8), 1.0), "2 inputs"),
+    (lambda: linear_state_space(CFG, math.nan), "x0 must be a finite radius"),
+    (lambda: linear_state_space(CFG, "0.5"), "x0 must be a finite radius"),
+    (lambda: normalised_state_space(math.inf), "x0_norm must be a finite radius"),
+])
+def test_linear_models_refuse_bad_arguments_by_name(call, match):
+    with pytest.raises(InputError, match=match):
+        call()
+
+
+# The plant's state indices of the linear model's (x, γ, φ, θ, ẋ, γ̇, φ̇, θ̇).
+LINEAR_IN_PLANT = [ix.X, ix.GAMMA, ix.PHI, ix.THETA, ix.XD, ix.GAMMAD, ix.PHID, ix.THETAD]
+
+
+@pytest.mark.parametrize("x0", [0.3, 1.1])
+def test_linear_model_is_the_exact_linearisation_of_the_plant_at_rest(x0):
+    """(1)-(4) are not an approximation of their own kind: at rest they are the Jacobian of the
+    full Lagrangian model (the dropped terms are all of second order)."""
+    p = ix.frictionless(ix.base_params(CFG))
+    rest = ix.initial_state(L0, x=x0, gamma=0.4)
+    h = 1e-6
+    jac_state, jac_input = np.zeros((8, 8)), np.zeros((8, 2))
+    for j, index in enumerate(LINEAR_IN_PLANT):
+        up, down = rest.copy(), rest.copy()
+        up[index] += h
+        down[index] -= h
+        diff = derivative(up, 0.0, 0.0, 0.0, p) - derivative(down, 0.0, 0.0, 0.0, p)
+        jac_state[:, j] = diff[LINEAR_IN_PLANT] / (2 * h)
+    for j in range(2):
+        u = np.zeros(2)
+        u[j] = 1.0
+        jac_input[:, j] = derivative(rest, u[0], u[1], 0.0, p)[LINEAR_IN_PLANT]
+    A, B = linear_state_space(CFG, x0)
+    np.testing.assert_allclose(jac_state, A, atol=1e-7)
+    np.testing.assert_allclose(jac_input, B, atol=1e-12)
 
 
 # --- small-angle limit: the nonlinear plant against (1)-(4) ---------------------------------
