@@ -61,10 +61,12 @@ def bench_read(folder: Path) -> None:
     path = write_recording(folder / "r.csv", sample_columns(), default_config())
     ours = best_of(lambda: read_recording(path))
     baseline = best_of(lambda: csv_module_reader(path))
+    bare = best_of(lambda: np.loadtxt(path, delimiter=",", skiprows=1))
     print(f"read {ROWS} rows x {len(REQUIRED_COLUMNS) + len(EXTRAS)} columns "
-          f"({path.stat().st_size / 1e6:.2f} MB): read_recording {ours * 1e3:.1f} ms, "
-          f"csv module + float() {baseline * 1e3:.1f} ms, ratio {baseline / ours:.2f}x "
-          f"(target < 50 ms: {'met' if ours < 0.05 else 'MISSED'})")
+          f"({path.stat().st_size / 1e6:.2f} MB): read_recording {ours * 1e3:.1f} ms "
+          f"(target < 50 ms: {'met' if ours < 0.05 else 'MISSED'}); baseline csv module + "
+          f"float() {baseline * 1e3:.1f} ms, ratio {baseline / ours:.2f}x; bare np.loadtxt "
+          f"without validation {bare * 1e3:.1f} ms, ratio {bare / ours:.2f}x")
     write = best_of(lambda: write_recording(folder / "w.csv", sample_columns(), None), 3)
     print(f"write_recording of the same: {write * 1e3:.1f} ms")
 
@@ -87,7 +89,7 @@ def bench_writer(folder: Path) -> None:
 
     ours, baseline = best_of(live, 3) / len(rows), best_of(unsynced, 3) / len(rows)
     print(f"RecordingWriter.write: {ours * 1e6:.1f} us/row (validated, flushed each row, "
-          f"fsync each 0.5 s), plain buffered write {baseline * 1e6:.1f} us/row, "
+          f"fsync in a background thread), plain buffered write {baseline * 1e6:.1f} us/row, "
           f"ratio {ours / baseline:.1f}x; at 100 Hz that is {ours * 100 * 100:.3f} % of a core")
 
 

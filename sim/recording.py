@@ -1,8 +1,9 @@
 """Recordings of CONTRACTS §2 (CSV plus JSON sidecar): written crash-safely, read strictly.
 
 Writing: every row reaches the operating system as soon as it is written (a killed process
-loses nothing but possibly a torn last line) and is fsynced at least every `sync_interval_s`
-(a power cut loses at most that much). The sidecar is replaced atomically, at open and at close.
+loses nothing but possibly a torn last line) and a background thread fsyncs at least every
+`sync_interval_s` (a power cut loses at most that much). The sidecar is replaced atomically, at
+open and at close.
 
 Reading: every defect is an error naming the file, the line and the column, except a torn last
 line, which a crash leaves behind: it is dropped with a warning. Required columns must be finite;
@@ -16,7 +17,7 @@ import datetime
 import json
 import math
 import os
-import time
+import threading
 import warnings
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -99,12 +100,39 @@ def _number(column: str, value: Any) -> float:
         raise RecordingError(f"column {column!r}: not a number: {value!r}") from exc
 
 
+class _PeriodicSync(threading.Thread):
+    """fsyncs a file every interval while it has new data, off the writer's thread: an fsync can
+    stall for tens of milliseconds, which a 100 Hz control loop must never wait for."""
+
+    def __init__(self, fd: int, interval: float):
+        super().__init__(name="recording-sync", daemon=True)
+        self._fd, self._interval = fd, interval
+        self._stopping = threading.Event()
+        self.dirty = False
+        self.error: OSError | None = None
+
+    def run(self) -> None:
+        while not self._stopping.wait(self._interval):
+            if self.dirty:
+                self.dirty = False      # cleared first: a row flushed meanwhile re-marks it
+                try:
+                    os.fsync(self._fd)
+                except OSError as exc:
+                    self.error = exc
+                    return
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self.join()
+
+
 class RecordingWriter:
     """Writes a recording row by row; use as a context manager (or call `close()`).
 
     `write(row)` needs every required column; extra columns that a row omits are written as NaN.
     Unknown keys, non-numbers, NaN/inf in a required column and a `t` that does not increase
-    are refused with an error naming the column, and nothing of that row is written.
+    are refused with an error naming the column, and nothing of that row is written. Each row
+    reaches the OS before `write` returns; a background thread fsyncs every `sync_interval_s`.
     """
 
     def __init__(self, csv_path: str | Path, config: CraneConfig | None,
@@ -114,25 +142,27 @@ class RecordingWriter:
         if self.path.suffix.lower() == ".json":
             raise RecordingError(f"{self.path}: a recording's CSV must not end in .json "
                                  "(the sidecar would overwrite it)")
+        if not 0.0 < sync_interval_s <= 1.0:
+            raise RecordingError(f"sync_interval_s must be within (0, 1] s (a crash may lose at "
+                                 f"most the last second), got {sync_interval_s!r}")
         self.sidecar = sidecar_path(self.path)
         self.columns = _check_column_names(extra_columns, REQUIRED_COLUMNS)
         self.config = config
         self.rows = 0
         self._recording = _recording_meta(meta, self.columns)
-        if not 0.0 <= sync_interval_s <= 1.0:
-            raise RecordingError(f"sync_interval_s must be within [0, 1] s (a crash may lose at "
-                                 f"most the last second), got {sync_interval_s!r}")
-        self._sync_interval = float(sync_interval_s)
         self._last_t = -math.inf
         _write_json_atomically(self.sidecar, _sidecar_document(config, self._recording))
         try:
             self._file = open(self.path, "w", encoding="utf-8", newline="\n")
             self._file.write(",".join(self.columns) + "\n")
-            self.sync()
+            self._file.flush()
+            os.fsync(self._file.fileno())
         except OSError as exc:
             self.sidecar.unlink(missing_ok=True)     # no sidecar without its CSV
             raise RecordingError(f"cannot write recording {self.path}: {exc.strerror or exc}") \
                 from exc
+        self._syncer = _PeriodicSync(self._file.fileno(), float(sync_interval_s))
+        self._syncer.start()
 
     def __enter__(self) -> "RecordingWriter":
         return self
@@ -144,14 +174,8 @@ class RecordingWriter:
     def closed(self) -> bool:
         return self._file.closed
 
-    def sync(self) -> None:
-        """Flush and fsync now; `write` does it by itself every `sync_interval_s` while rows
-        arrive, so only a caller that pauses for long between rows needs this."""
-        if self.closed:
-            raise RecordingError(f"{self.path}: recording is closed")
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._last_sync = time.monotonic()
+    def _failed(self, exc: OSError) -> RecordingError:
+        return RecordingError(f"cannot write recording {self.path}: {exc.strerror or exc}")
 
     def _line(self, row: Mapping[str, Any]) -> tuple[str, float]:
         for key in row:
@@ -170,19 +194,22 @@ class RecordingWriter:
             raise RecordingError(f"column 't' must increase: {t!r} after {self._last_t!r}")
         return ",".join(cells) + "\n", t
 
-    def write(self, row: Mapping[str, Any]) -> None:
-        """Append one sample; the OS has it on return, the disk within `sync_interval_s`."""
+    def _append(self, text: str) -> None:
         if self.closed:
             raise RecordingError(f"{self.path}: recording is closed")
-        line, t = self._line(row)
+        if self._syncer.error is not None:
+            raise self._failed(self._syncer.error) from self._syncer.error
         try:
-            self._file.write(line)
+            self._file.write(text)
             self._file.flush()
-            if time.monotonic() - self._last_sync >= self._sync_interval:
-                self.sync()
         except OSError as exc:
-            raise RecordingError(f"cannot write recording {self.path}: {exc.strerror or exc}") \
-                from exc
+            raise self._failed(exc) from exc
+        self._syncer.dirty = True
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        """Append one sample; the OS has it on return, the disk within `sync_interval_s`."""
+        line, t = self._line(row)
+        self._append(line)
         self._last_t = t
         self.rows += 1
 
@@ -190,8 +217,12 @@ class RecordingWriter:
         """Sync the CSV and rewrite the sidecar with end time and row count (idempotent)."""
         if self.closed:
             return
+        self._syncer.stop()
         try:
-            self.sync()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        except OSError as exc:
+            raise self._failed(exc) from exc
         finally:
             self._file.close()
         self._recording.update(end_time=_now_iso(), rows=self.rows)
@@ -220,8 +251,7 @@ def write_recording(csv_path: str | Path, columns: Mapping[str, Any],
     _check_table(table, names, REQUIRED_COLUMNS,
                  lambda i: "columns" if i < 0 else f"columns, row {i}")
     with RecordingWriter(csv_path, config, extras, meta) as writer:
-        body = "".join(",".join(map(_format, row)) + "\n" for row in table.tolist())
-        writer._file.write(body)
+        writer._append("".join(",".join(map(_format, row)) + "\n" for row in table.tolist()))
         writer.rows = len(table)
     return writer.path
 

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 import warnings
 
@@ -136,14 +137,28 @@ def test_writer_refuses_a_bad_row_and_keeps_the_rest(tmp_path, change, named):
     np.testing.assert_array_equal(rec.t, [0.0, 0.02])
 
 
+def test_the_disk_sync_runs_off_the_writing_thread_even_when_rows_pause(tmp_path, monkeypatch):
+    calls = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: calls.append(threading.current_thread())
+                        or real_fsync(fd))
+    writer = RecordingWriter(tmp_path / "r.csv", None, sync_interval_s=0.02)
+    opened = len(calls)                                  # the header is synced at open
+    writer.write(GOOD_ROW)
+    deadline = time.monotonic() + 10.0
+    while len(calls) == opened and time.monotonic() < deadline:
+        time.sleep(0.01)                                 # no further rows: a pause
+    assert len(calls) > opened
+    assert all(thread is not threading.main_thread() for thread in calls[opened:])
+    writer.close()
+
+
 def test_writer_refuses_writes_after_close(tmp_path):
     writer = RecordingWriter(tmp_path / "r.csv", None)
     writer.close()
     writer.close()                                       # idempotent
     with pytest.raises(RecordingError, match="closed"):
         writer.write(GOOD_ROW)
-    with pytest.raises(RecordingError, match="closed"):
-        writer.sync()
 
 
 @pytest.mark.parametrize("extras, named", [
@@ -159,7 +174,7 @@ def test_writer_refuses_bad_column_names(tmp_path, extras, named):
     assert not (tmp_path / "r.csv").exists()
 
 
-@pytest.mark.parametrize("interval", [-0.1, 1.5, math.nan])
+@pytest.mark.parametrize("interval", [0.0, -0.1, 1.5, math.nan])
 def test_writer_refuses_a_sync_interval_beyond_a_second(tmp_path, interval):
     with pytest.raises(RecordingError, match="sync_interval_s"):
         RecordingWriter(tmp_path / "r.csv", None, sync_interval_s=interval)
@@ -308,6 +323,7 @@ def test_an_unfinished_recording_drops_its_unterminated_line_even_if_it_parses(t
     with pytest.warns(RuntimeWarning, match="line 4"):
         rec = read_recording(path)
     assert len(rec) == 2
+    writer.close()
 
 
 KILLED_WRITER = textwrap.dedent("""
