@@ -18,6 +18,7 @@ from antiswing.errors import AntiswingError
 COMMANDS = (
     "antiswing.commands.simulate",
     "antiswing.commands.demo",
+    "antiswing.commands.daemon",
 )
 
 

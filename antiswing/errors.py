@@ -46,3 +46,16 @@ class MissingColumnError(RecordingError, KeyError):
 
     def __str__(self) -> str:  # KeyError would print the message with quotes around it
         return str(self.args[0]) if self.args else ""
+
+
+class AuthenticationError(AntiswingError, PermissionError):
+    """A command that needs the daemon's token came without one (HTTP 401)."""
+
+
+class ForbiddenError(AuthenticationError):
+    """A command came with a token that is not the daemon's (HTTP 403)."""
+
+
+class ConflictError(AntiswingError, RuntimeError):
+    """A command conflicts with the daemon's state: another client holds the operator lease,
+    a stop is latched, a run is in progress (HTTP 409)."""

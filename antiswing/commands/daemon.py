@@ -1,0 +1,74 @@
+"""`antiswing daemon`: the crane daemon alone (REST + WebSocket on a 100 Hz control loop)."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+from antiswing.cli import UsageError
+from antiswing.drivers.base import names as driver_names
+from antiswing.sim.effects import parse_effects
+from antiswing.sim.params import default_config, load_config
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "daemon", help="run the crane daemon (REST + WebSocket API)",
+        description="Run the 100 Hz control loop on a crane driver and serve the API of "
+                    "CONTRACTS §5. Prints the URL and the operator token at start-up.")
+    parser.add_argument("--driver", default="sim", choices=driver_names(),
+                        help="crane driver (default: sim, the simulated crane)")
+    parser.add_argument("--device", help="serial device of the interface board (--driver serial)")
+    parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
+    parser.add_argument("--config", help="crane parameter file (default: CONTRACTS example)")
+    parser.add_argument("--data-dir", help="recordings folder "
+                        "(default $XDG_DATA_HOME/antiswing or ~/.local/share/antiswing)")
+    parser.add_argument("--token-file", help="token file (default "
+                        "$XDG_STATE_HOME/antiswing/token or ~/.local/state/antiswing/token)")
+    parser.add_argument("--sensors", choices=("ideal", "realistic"), default="realistic",
+                        help="simulated encoders (--driver sim)")
+    parser.add_argument("--noise-counts", type=float, default=0.0,
+                        help="simulated encoder noise in counts (--driver sim)")
+    parser.add_argument("--effects", default="", help="extra plant effects NAME[:AXIS],… "
+                        "(--driver sim)")
+    parser.add_argument("--log-level", default="warning",
+                        choices=("debug", "info", "warning", "error"))
+    parser.set_defaults(func=run)
+
+
+def _driver_options(args) -> dict:
+    if args.driver == "sim":
+        if args.device:
+            raise UsageError("--device is for --driver serial")
+        return {"sensors": args.sensors, "noise_counts": args.noise_counts,
+                "effects": parse_effects(args.effects)}
+    if not args.device:
+        raise UsageError(f"--driver {args.driver} needs --device PATH")
+    return {"device": args.device}
+
+
+def run(args) -> int:
+    import uvicorn
+
+    from antiswing.daemon.lease import load_or_create_token
+    from antiswing.daemon.server import (WS_IMPL, build, default_data_dir, default_token_file,
+                                         make_service)
+
+    if not 0 < args.port < 65536:
+        raise UsageError(f"--port must be in 1..65535, got {args.port}")
+    config = load_config(args.config) if args.config else default_config()
+    options = _driver_options(args)
+    logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
+    token_file = args.token_file or default_token_file()
+    token, created = load_or_create_token(token_file)
+    service = make_service(config, args.data_dir or default_data_dir(), args.driver, **options)
+    app, control = build(service, token)
+    url = f"http://{args.host}:{args.port}"
+    print(f"antiswing daemon on {args.driver} crane: {url}  (API docs: {url}/docs)", flush=True)
+    print(f"token: {token}  ({'created in' if created else 'from'} {token_file})", flush=True)
+    print(f"recordings: {service.recorder.data_dir}", file=sys.stderr, flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, ws=WS_IMPL)
+    if control.error is not None:
+        raise control.error
+    return 0

@@ -1,0 +1,233 @@
+"""The daemon's HTTP face (CONTRACTS §5): REST under /api, telemetry on the WebSocket.
+
+Handlers validate, authorise and hand the work to the control loop (`service.call`); they
+never touch the driver themselves. Every refusal is a JSON body {"error": why, "field": …}
+with the matching status: 401/403 token, 404 no such recording, 409 lease or state, 422 bad
+value, 503 the crane or its loop is not available.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import ipaddress
+import json
+from typing import Any
+
+from fastapi import Depends, FastAPI, Header, Request, WebSocket, WebSocketDisconnect
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+
+from antiswing import __version__
+from antiswing.daemon import schemas
+from antiswing.daemon.lease import Auth, Lease
+from antiswing.daemon.safety import StopKind
+from antiswing.daemon.service import CraneService
+from antiswing.daemon.telemetry import encode
+from antiswing.errors import (AuthenticationError, ConfigError, ConflictError, DriverError,
+                              ForbiddenError, InfeasibleError, InputError, SafetyError)
+from antiswing.sim.recording import sidecar_path
+
+_STATUS = ((ForbiddenError, 403), (AuthenticationError, 401), (ConflictError, 409),
+           (SafetyError, 409), (InfeasibleError, 422), (InputError, 422), (ConfigError, 422),
+           (FileNotFoundError, 404), (DriverError, 503))
+
+
+def _refusal(status: int, error: str, field: str | None = None, **extra) -> JSONResponse:
+    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+    return JSONResponse({"error": error, "field": field, **extra}, status, headers=headers)
+
+
+def _field_of(message: str) -> str | None:
+    """The field a message starts with ('x_m: …'), when it names one."""
+    head, sep, _ = message.partition(":")
+    return head if sep and head.replace("_", "").replace(".", "").isalnum() else None
+
+
+def _is_loopback(host: str | None) -> bool:
+    try:
+        return host is not None and ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host in ("localhost", "testclient")
+
+
+def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
+    auth, lease = Auth(token), Lease()
+    app = FastAPI(title="antiswing daemon", version=__version__, lifespan=lifespan,
+                  description="Tower-crane control daemon (Omar & Nayfeh 2005).")
+    app.state.service, app.state.lease = service, lease
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, exc: RequestValidationError):
+        errors = exc.errors()
+        first = errors[0] if errors else {"loc": (), "msg": "invalid request"}
+        loc = [str(part) for part in first.get("loc", ()) if part not in ("body",)]
+        field = ".".join(loc) or None
+        detail = [{"field": ".".join(str(p) for p in e.get("loc", ()) if p != "body"),
+                   "message": e.get("msg")} for e in errors]
+        return _refusal(422, f"{field or 'body'}: {first.get('msg')}", field, detail=detail)
+
+    for error_type, status in _STATUS:
+        def handler(request: Request, exc: Exception, status=status):
+            message = str(exc.args[0]) if isinstance(exc, FileNotFoundError) and exc.args \
+                else str(exc)
+            return _refusal(status, message, _field_of(message))
+        app.add_exception_handler(error_type, handler)
+
+    def operator(authorization: str | None = Header(None),
+                 x_lease: str | None = Header(None)) -> None:
+        """Motion and configuration commands: the token, and the lease when one is held."""
+        auth.check(authorization)
+        lease.check(x_lease)
+
+    def reader(request: Request, authorization: str | None = Header(None)) -> None:
+        """Reading needs no token from loopback (CONTRACTS §5); from elsewhere it does."""
+        if not _is_loopback(request.client.host if request.client else None):
+            auth.check(authorization)
+
+    def routes_state() -> None:
+        @app.get("/api/status", dependencies=[Depends(reader)])
+        async def status() -> dict[str, Any]:
+            return {**service.status(), "lease": lease.describe(), "version": __version__}
+
+        @app.get("/api/config", dependencies=[Depends(reader)])
+        async def config() -> dict[str, Any]:
+            return service.config.to_dict()
+
+        @app.post("/api/lease")
+        async def take_lease(body: schemas.LeaseBody, authorization: str | None = Header(None),
+                             x_lease: str | None = Header(None)) -> dict[str, Any]:
+            auth.check(authorization)
+            lease_id = lease.acquire(body.client, body.ttl_s, x_lease)
+            return {"lease": lease_id, **lease.describe()}
+
+        @app.delete("/api/lease")
+        async def release_lease(authorization: str | None = Header(None),
+                                x_lease: str | None = Header(None)) -> dict[str, Any]:
+            auth.check(authorization)
+            lease.release(x_lease)
+            return lease.describe()
+
+    def routes_motion() -> None:
+        @app.post("/api/estop")
+        async def estop(body: schemas.StopBody | None = None) -> dict[str, Any]:
+            """Always accepted: no token, no lease (anyone who sees danger may stop the crane)."""
+            body = body or schemas.StopBody()
+            service.stop_now(StopKind(body.kind), body.reason)
+            return service.safety.describe()
+
+        @app.post("/api/reset", dependencies=[Depends(operator)])
+        async def reset() -> dict[str, Any]:
+            return await service.call(service.cmd_reset)
+
+        @app.post("/api/driver/enable", dependencies=[Depends(operator)])
+        async def enable() -> dict[str, Any]:
+            return await service.call(service.cmd_enable)
+
+        @app.post("/api/driver/disable", dependencies=[Depends(operator)])
+        async def disable() -> dict[str, Any]:
+            return await service.call(service.cmd_disable)
+
+        @app.post("/api/maneuver", dependencies=[Depends(operator)])
+        async def maneuver(body: schemas.ManeuverBody) -> dict[str, Any]:
+            return await service.call(service.cmd_maneuver, body.model_dump())
+
+        @app.post("/api/identify", dependencies=[Depends(operator)])
+        async def identify(body: schemas.IdentifyBody) -> dict[str, Any]:
+            return await service.call(service.cmd_identify, body.model_dump())
+
+        @app.post("/api/jog", dependencies=[Depends(operator)])
+        async def jog(body: schemas.JogBody) -> dict[str, Any]:
+            return await service.call(service.cmd_jog, body.x_dot, body.gamma_dot, body.hold_s)
+
+        @app.get("/api/controller", dependencies=[Depends(reader)])
+        async def get_controller() -> dict[str, Any]:
+            return service.describe_controller()
+
+        @app.put("/api/controller", dependencies=[Depends(operator)])
+        async def set_controller(body: schemas.ControllerBody) -> dict[str, Any]:
+            return await service.call(service.cmd_controller, body.name, body.params)
+
+        @app.put("/api/crane", dependencies=[Depends(operator)])
+        async def set_crane(body: schemas.CraneBody) -> dict[str, Any]:
+            changes = body.model_dump(exclude_none=True)
+            if not changes:
+                raise InputError("body: give cable_length_m and/or load_mass_kg")
+            return await service.call(service.cmd_crane, changes)
+
+    def routes_recordings() -> None:
+        @app.get("/api/recordings", dependencies=[Depends(reader)])
+        async def list_recordings() -> list[dict[str, Any]]:
+            return service.recorder.list()
+
+        @app.post("/api/recordings", dependencies=[Depends(operator)])
+        async def start_recording(body: schemas.RecordBody | None = None) -> dict[str, Any]:
+            body = body or schemas.RecordBody()
+            return await service.call(service.cmd_record_start, body.name, body.notes)
+
+        @app.post("/api/recordings/stop", dependencies=[Depends(operator)])
+        async def stop_recording() -> dict[str, Any]:
+            return await service.call(service.cmd_record_stop)
+
+        @app.get("/api/recordings/{name}", dependencies=[Depends(reader)],
+                 response_class=FileResponse)
+        async def download(name: str):
+            return FileResponse(service.recorder.path_of(name), media_type="text/csv")
+
+        @app.get("/api/recordings/{name}/sidecar", dependencies=[Depends(reader)])
+        async def sidecar(name: str) -> dict[str, Any]:
+            path = sidecar_path(service.recorder.path_of(name))
+            return json.loads(path.read_text(encoding="utf-8"))
+
+        @app.delete("/api/recordings/{name}", dependencies=[Depends(operator)])
+        async def delete(name: str) -> dict[str, Any]:
+            service.recorder.delete(name)
+            return {"deleted": name}
+
+    routes_state()
+    routes_motion()
+    routes_recordings()
+    _telemetry_route(app, service, auth)
+    return app
+
+
+def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
+    @app.websocket("/api/telemetry")
+    async def telemetry(ws: WebSocket, rate: float | None = None, format: str = "json",
+                        queue: int = 200, token: str | None = None):
+        """Every tick's frame (or every n-th: ?rate=HZ), JSON or ?format=msgpack. A client that
+        falls behind more than ?queue frames loses the oldest and gets {"dropped": total}."""
+        try:
+            if not _is_loopback(ws.client.host if ws.client else None):
+                auth.check(f"Bearer {token}" if token else ws.headers.get("authorization"))
+            if not 1 <= queue <= 100_000:
+                raise ValueError(f"queue must be in [1, 100000], got {queue}")
+            sub = service.telemetry.subscribe(rate, format, queue)
+        except (ValueError, AuthenticationError) as exc:
+            await ws.close(code=1008, reason=str(exc)[:120])
+            return
+        await ws.accept()
+        sender = asyncio.create_task(_send_frames(ws, sub))
+        try:
+            while True:
+                await ws.receive_text()   # clients say nothing; this notices when they leave
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            service.telemetry.unsubscribe(sub)
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await sender
+
+
+async def _send_frames(ws: WebSocket, sub) -> None:
+    send = ws.send_bytes if sub.fmt == "msgpack" else ws.send_text
+    while True:
+        batch = await sub.next_batch()
+        if sub.dropped != sub.reported_dropped:
+            sub.reported_dropped = sub.dropped
+            await send(encode({"dropped": sub.dropped}, sub.fmt))
+        for data in batch:
+            await send(data)
+            sub.sent += 1
+

@@ -1,0 +1,165 @@
+"""The control beat: an asyncio task ticking on absolute deadlines, measuring its own timing.
+
+Deadlines are k·period from the start (never "now + period"), so a late tick does not push the
+ones after it: the loop cannot drift. A tick that starts more than one period late is an
+overrun: counted, logged, and the grid skips the deadlines already missed instead of bursting
+to catch up (a burst of stale ticks would only replay old commands).
+
+Two clocks pace it. RealClock waits with asyncio.sleep for the coarse part (so the loop stays
+responsive to other tasks on its event loop), then with a blocking nanosleep and a short spin for
+the last millisecond: the selector's timeout is rounded up to whole milliseconds, which alone
+makes asyncio.sleep up to 1 ms late. FastClock is virtual time: every wait returns at once,
+so tests and simulations run as fast as the plant can be stepped.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import threading
+import time
+from typing import Awaitable, Callable
+
+import numpy as np
+
+log = logging.getLogger("antiswing.daemon.loop")
+
+PERIOD_S = 0.01
+
+
+class RealClock:
+    """Wall-clock pacing: asyncio sleep, then nanosleep to `spin_s` before the deadline, then spin."""
+
+    def __init__(self, coarse_margin_s: float = 0.002, spin_s: float = 0.0002) -> None:
+        self.coarse_margin_s, self.spin_s = coarse_margin_s, spin_s
+
+    now = staticmethod(time.perf_counter)
+
+    async def wait_until(self, deadline: float) -> None:
+        remaining = deadline - time.perf_counter()
+        if remaining > self.coarse_margin_s:
+            await asyncio.sleep(remaining - self.coarse_margin_s)
+        remaining = deadline - time.perf_counter()
+        if remaining > self.spin_s:
+            time.sleep(remaining - self.spin_s)
+        while time.perf_counter() < deadline:
+            pass
+
+
+class FastClock:
+    """Virtual time that jumps to each deadline: the loop runs as fast as it can compute."""
+
+    def __init__(self) -> None:
+        self._now = 0.0
+
+    def now(self) -> float:
+        return self._now
+
+    async def wait_until(self, deadline: float) -> None:
+        self._now = max(self._now, deadline)
+        await asyncio.sleep(0)   # let REST handlers and telemetry senders run between ticks
+
+
+class RunningStats:
+    """min/mean/max over the whole run and p99 over the last `window` values."""
+
+    def __init__(self, window: int = 6000) -> None:
+        self._ring = np.zeros(window)
+        self.count = 0
+        self.total = 0.0
+        self.min = math.inf
+        self.max = -math.inf
+
+    def add(self, value: float) -> None:
+        self._ring[self.count % self._ring.size] = value
+        self.count += 1
+        self.total += value
+        self.min = min(self.min, value)
+        self.max = max(self.max, value)
+
+    def recent(self) -> np.ndarray:
+        return self._ring[:min(self.count, self._ring.size)].copy()
+
+    def summary(self, scale: float = 1e3) -> dict[str, float | int | None]:
+        """In milliseconds by default; None before the first value (JSON has no NaN)."""
+        if not self.count:
+            return {"count": 0, "min": None, "mean": None, "max": None, "p99": None}
+        return {"count": self.count, "min": self.min * scale,
+                "mean": self.total / self.count * scale, "max": self.max * scale,
+                "p99": float(np.percentile(self.recent(), 99)) * scale}
+
+
+class ControlLoop:
+    """Calls `step(k)` once per period on absolute deadlines until stop() is called."""
+
+    def __init__(self, step: Callable[[int], Awaitable[None]], clock=None,
+                 period_s: float = PERIOD_S,
+                 on_error: Callable[[BaseException], Awaitable[None]] | None = None) -> None:
+        self.step, self.clock, self.period = step, clock or RealClock(), period_s
+        self.on_error = on_error
+        self.lateness = RunningStats()
+        self.jitter = RunningStats()
+        self.compute = RunningStats()
+        self.overruns = 0
+        self.missed_ticks = 0
+        self.errors = 0
+        self.tick = 0
+        self._stop = threading.Event()
+        self.running = False
+
+    def stop(self) -> None:
+        """Thread-safe: the loop finishes its current tick and returns."""
+        self._stop.set()
+
+    async def run(self, max_ticks: int | None = None) -> None:
+        self.running = True
+        start = self.clock.now()
+        index, previous = 0, None
+        try:
+            while not self._stop.is_set() and (max_ticks is None or self.tick < max_ticks):
+                deadline = start + index * self.period
+                await self.clock.wait_until(deadline)
+                began = self.clock.now()
+                self._measure_start(began, deadline, previous)
+                previous = began
+                t0 = time.perf_counter()
+                await self._guarded_step()
+                self.compute.add(time.perf_counter() - t0)
+                index = self._next_index(start, index)
+        finally:
+            self.running = False
+
+    def _measure_start(self, began: float, deadline: float, previous: float | None) -> None:
+        self.lateness.add(max(0.0, began - deadline))
+        if previous is not None:
+            self.jitter.add(abs(began - previous - self.period))
+
+    async def _guarded_step(self) -> None:
+        try:
+            await self.step(self.tick)
+        except Exception as exc:   # the loop outlives any one tick: it must keep the crane safe
+            self.errors += 1
+            log.exception("tick %d failed", self.tick)
+            if self.on_error is not None:
+                await self.on_error(exc)
+        self.tick += 1
+
+    def _next_index(self, start: float, index: int) -> int:
+        """The next deadline on the grid. A tick that ended past it is an overrun (counted,
+        logged); deadlines more than a period behind are skipped and counted as missed."""
+        late = self.clock.now() - (start + (index + 1) * self.period)
+        if late <= 0.0:
+            return index + 1
+        self.overruns += 1
+        missed = math.floor(late / self.period)
+        self.missed_ticks += missed
+        log.warning("overrun at tick %d: ended %.2f ms past the next deadline, %d tick(s) "
+                    "skipped", self.tick - 1, late * 1e3, missed)
+        return index + 1 + missed
+
+    def stats(self) -> dict:
+        return {"period_ms": self.period * 1e3, "ticks": self.tick, "overruns": self.overruns,
+                "missed_ticks": self.missed_ticks, "errors": self.errors,
+                "lateness_ms": self.lateness.summary(), "jitter_ms": self.jitter.summary(),
+                "compute_ms": self.compute.summary()}

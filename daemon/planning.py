@@ -1,0 +1,87 @@
+"""Turn a maneuver or identification request into a motion, refusing what cannot be done.
+
+Everything is checked before anything moves: the timing must describe a bang-bang move that
+exists (eq. 30), its acceleration must be within what the drive can give at the voltage limit,
+and every point the reference visits must be inside the soft travel limits.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from antiswing.daemon import trajectory
+from antiswing.daemon.motion import Excitation, Maneuver
+from antiswing.daemon.safety import Safety
+from antiswing.errors import InfeasibleError, InputError
+from antiswing.sim.params import CraneConfig
+
+# The paper's maneuvers (43)-(44) in swing periods T: (Δt, tf) per axis.
+PAPER_TIMING = {"x": (0.5, 1.0), "gamma": (0.5, 2.0)}
+_AXIS_FIELD = {"x": "x_m", "gamma": "gamma_rad"}
+_NEEDS = {"translate": ("x",), "rotate": ("gamma",), "combined": ("x", "gamma")}
+
+
+def _profile(axis: str, req: Mapping[str, Any], start: float, period: float, a_limit: float):
+    distance = req.get(_AXIS_FIELD[axis])
+    vmax, amax = req.get(f"vmax_{axis}"), req.get(f"amax_{axis}")
+    try:
+        if vmax is not None or amax is not None:
+            if vmax is None or amax is None:
+                raise InputError(f"vmax_{axis} and amax_{axis} go together; give both or neither")
+            if amax > a_limit:
+                raise InfeasibleError(f"amax_{axis} = {amax:g} is above what the drive gives at "
+                                      f"the voltage limit ({a_limit:.4g})")
+            return trajectory.from_limits(distance, vmax, amax, start)
+        dt_s, tf_s = req.get("dt_s"), req.get("tf_s")
+        if (dt_s is None) != (tf_s is None):
+            raise InputError("dt_s and tf_s go together; give both or neither")
+        if dt_s is None:
+            dt_s, tf_s = (k * period for k in PAPER_TIMING[axis])
+        return trajectory.from_times(distance, dt_s, tf_s, start, a_limit=a_limit)
+    except InfeasibleError as exc:
+        raise InfeasibleError(f"{_AXIS_FIELD[axis]}: {exc}") from None
+
+
+def plan_maneuver(req: Mapping[str, Any], x0: float, gamma0: float, config: CraneConfig,
+                  safety: Safety) -> Maneuver:
+    """A maneuver from the measured position (x0, γ0); raises naming the offending field."""
+    kind = req["kind"]
+    if kind not in _NEEDS:
+        raise InputError(f"kind must be one of {', '.join(_NEEDS)}, got {kind!r}")
+    crane = config.crane
+    period = crane.swing_period_s
+    req = dict(req)
+    for axis in ("x", "gamma"):
+        field = _AXIS_FIELD[axis]
+        if axis in _NEEDS[kind] and req.get(field) is None:
+            raise InputError(f"{field} is required for a {kind} maneuver")
+        if axis not in _NEEDS[kind]:
+            if req.get(field):
+                raise InputError(f"{field} makes no sense for a {kind} maneuver")
+            req[field] = 0.0
+    limits = {"x": crane.motor_gain_x * crane.voltage_limit_v,
+              "gamma": crane.motor_gain_gamma * crane.voltage_limit_v}
+    px = _profile("x", req, x0, period, limits["x"])
+    pg = _profile("gamma", req, gamma0, period, limits["gamma"])
+    safety.check_travel(min(x0, px.end), max(x0, px.end), min(gamma0, pg.end),
+                        max(gamma0, pg.end))
+    settle = req.get("settle_s")
+    settle = 3.0 * period if settle is None else settle
+    return Maneuver(kind, px, pg, settle_s=settle)
+
+
+def plan_identification(req: Mapping[str, Any], x0: float, gamma0: float,
+                        safety: Safety) -> Excitation:
+    """The excitation (39), (41) about the current position, refused if it leaves the limits."""
+    axes = tuple(req.get("axes") or ("x",))
+    for axis in axes:
+        if axis not in ("x", "gamma"):
+            raise InputError(f"axes: unknown axis {axis!r} (x, gamma)")
+    duration = req.get("duration_s") or 24.0
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration_s must be positive, got {duration}")
+    motion = Excitation(x0, gamma0, duration, axes)
+    x_lo, x_hi, g_lo, g_hi = motion.extent()
+    safety.check_travel(x_lo, x_hi, g_lo, g_hi, field_x="axes", field_gamma="axes")
+    return motion

@@ -1,0 +1,168 @@
+"""Recordings of the daemon's runs: rows queued by the tick, written by a thread off the beat.
+
+The tick only appends a dict to a queue (a few hundred nanoseconds); a writer thread drains it
+every `drain_s` through sim.recording.RecordingWriter, which hands each row to the OS at once
+and fsyncs at least every half second. A SIGKILL therefore loses at most the last drain period.
+"""
+
+from __future__ import annotations
+
+import datetime
+import logging
+import queue
+import re
+import threading
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+from antiswing.errors import InputError, RecordingError
+from antiswing.sim.params import CraneConfig
+from antiswing.sim.recording import RecordingWriter, read_recording, sidecar_path
+
+log = logging.getLogger("antiswing.daemon.recorder")
+
+# Columns beyond CONTRACTS §2's required ones, in the order the tick fills them.
+EXTRA_COLUMNS = ("L", "x_ref", "gamma_ref", "x_ref_dot", "gamma_ref_dot", "flags", "seq")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,120}$")
+_STOP = object()
+
+
+def check_name(name: str) -> str:
+    """A recording name safe as a file name in the data folder (no paths, no dot files)."""
+    if not isinstance(name, str) or not _NAME.match(name) or name.endswith((".csv", ".json")):
+        raise InputError(f"recording name {name!r} must be 1-121 letters, digits, '_', '-' or "
+                         "'.', start with a letter or digit, and carry no .csv/.json suffix")
+    return name
+
+
+class _Run:
+    """One recording being written: its own queue and writer thread."""
+
+    def __init__(self, path: Path, config: CraneConfig, meta: Mapping[str, Any],
+                 drain_s: float, on_error) -> None:
+        self.path, self.queue = path, queue.SimpleQueue()
+        self._on_error = on_error
+        # The writer is opened in the thread too: its sidecar fsync must not stall the tick.
+        self.thread = threading.Thread(target=self._drain, args=(config, dict(meta), drain_s),
+                                       name=f"recorder-{path.stem}", daemon=True)
+        self.thread.start()
+
+    def _drain(self, config: CraneConfig, meta: dict, drain_s: float) -> None:
+        try:
+            writer = RecordingWriter(self.path, config, EXTRA_COLUMNS, meta)
+        except RecordingError as exc:
+            self._on_error(str(exc))
+            return
+        error, running = None, True
+        try:
+            while running:
+                time.sleep(drain_s)   # one wake-up per period, not per row: the GIL stays free
+                while True:
+                    try:
+                        item = self.queue.get_nowait()
+                    except queue.Empty:
+                        break
+                    if isinstance(item, tuple) and item[0] is _STOP:
+                        error, running = item[1], False
+                        break
+                    self._write(writer, item)
+        finally:
+            writer.close(error=error)
+
+    def _write(self, writer: RecordingWriter, row: dict) -> None:
+        try:
+            writer.write(row)
+        except RecordingError as exc:   # one bad row (e.g. a repeated t) must not end the run
+            self._on_error(f"row dropped: {exc}")
+
+
+class Recorder:
+    """At most one recording at a time; every method is cheap enough to call from the tick."""
+
+    def __init__(self, data_dir: str | Path, drain_s: float = 0.1) -> None:
+        self.data_dir = Path(data_dir)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.drain_s = drain_s
+        self._run: _Run | None = None
+        self._finished: list[_Run] = []
+        self.errors = 0
+        self.last_error: str | None = None
+
+    @property
+    def active(self) -> str | None:
+        return self._run.path.stem if self._run is not None else None
+
+    def start(self, name: str | None, config: CraneConfig, meta: Mapping[str, Any]) -> str:
+        """Open NAME.csv (a timestamped name when None); a running recording is closed first."""
+        self.stop()
+        name = check_name(name) if name else self._fresh_name(meta.get("kind", "run"))
+        path = self.data_dir / f"{name}.csv"
+        if self._taken(name):
+            raise InputError(f"recording name {name!r} already exists")
+        self._run = _Run(path, config, meta, self.drain_s, self._error)
+        return name
+
+    def add(self, row: dict[str, float]) -> None:
+        if self._run is not None:
+            self._run.queue.put(row)
+
+    def stop(self, error: str | None = None) -> str | None:
+        """Close the running recording (its thread finishes the file); returns its name."""
+        run, self._run = self._run, None
+        if run is None:
+            return None
+        run.queue.put((_STOP, error))
+        self._finished = [r for r in self._finished if r.thread.is_alive()] + [run]
+        return run.path.stem
+
+    def wait(self, timeout: float | None = None) -> None:
+        """Block until every stopped recording is on disk (shutdown, tests)."""
+        for run in self._finished:
+            run.thread.join(timeout)
+
+    def _error(self, message: str) -> None:
+        self.errors += 1
+        self.last_error = message
+        log.warning("recording: %s", message)
+
+    def _taken(self, name: str) -> bool:
+        # A just-started run's file may not exist yet: its writer opens it in its own thread.
+        return (self.data_dir / f"{name}.csv").exists() \
+            or any(run.path.stem == name for run in self._finished)
+
+    def _fresh_name(self, kind: str) -> str:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        base, n = f"{stamp}-{kind}", 1
+        name = base
+        while self._taken(name):
+            n += 1
+            name = f"{base}-{n}"
+        return name
+
+    # --- listing -------------------------------------------------------------------------------
+    def path_of(self, name: str) -> Path:
+        path = self.data_dir / f"{check_name(name)}.csv"
+        if not path.exists():
+            raise FileNotFoundError(f"no recording named {name!r}")
+        return path
+
+    def list(self) -> list[dict[str, Any]]:
+        out = []
+        for path in sorted(self.data_dir.glob("*.csv")):
+            stat = path.stat()
+            out.append({"name": path.stem, "bytes": stat.st_size,
+                        "modified": datetime.datetime.fromtimestamp(
+                            stat.st_mtime, datetime.timezone.utc).isoformat(timespec="seconds"),
+                        "active": path.stem == self.active})
+        return out
+
+    def delete(self, name: str) -> None:
+        path = self.path_of(name)
+        if name == self.active:
+            raise InputError(f"recording {name!r} is being written; stop it first")
+        path.unlink()
+        sidecar_path(path).unlink(missing_ok=True)
+
+    def read(self, name: str):
+        return read_recording(self.path_of(name))

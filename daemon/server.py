@@ -1,0 +1,98 @@
+"""Assembling a daemon: driver + service + control thread + app, served by uvicorn.
+
+`build()` is what `antiswing daemon` (and `antiswing up`) run; `BackgroundServer` serves one in
+a thread of the calling process (integration tests, the benchmark) on a free loopback port.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+
+import uvicorn
+
+from antiswing.daemon.app import create_app
+from antiswing.daemon.control_thread import ControlThread
+from antiswing.daemon.service import CraneService
+from antiswing.drivers.base import driver_class
+from antiswing.errors import DriverError
+from antiswing.sim.params import CraneConfig
+
+# uvicorn's sans-I/O WebSocket protocol on the `websockets` library (the legacy one is deprecated).
+WS_IMPL = "websockets-sansio"
+
+
+def default_data_dir() -> Path:
+    base = os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share"
+    return Path(base) / "antiswing"
+
+
+def default_token_file() -> Path:
+    base = os.environ.get("XDG_STATE_HOME") or Path.home() / ".local" / "state"
+    return Path(base) / "antiswing" / "token"
+
+
+def make_service(config: CraneConfig, data_dir: str | Path, driver: str = "sim",
+                 **driver_options) -> CraneService:
+    """The service on a driver chosen by name; options go to the driver's constructor."""
+    driver_obj = driver_class(driver)(config, **driver_options)
+    return CraneService(driver_obj, config, data_dir)
+
+
+def build(service: CraneService, token: str):
+    """The app whose lifespan runs the control thread: the crane ticks while the server serves."""
+    control = ControlThread(service)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app):
+        import asyncio
+        service.telemetry.bind(asyncio.get_running_loop())
+        control.start()
+        try:
+            yield
+        finally:
+            control.stop()
+
+    return create_app(service, token, lifespan=lifespan), control
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    with socket.socket() as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
+class BackgroundServer:
+    """uvicorn in a thread on 127.0.0.1; a context manager that waits until it serves."""
+
+    def __init__(self, service: CraneService, token: str, port: int | None = None,
+                 host: str = "127.0.0.1") -> None:
+        self.service, self.token, self.host = service, token, host
+        self.port = port or free_port(host)
+        app, self.control = build(service, token)
+        config = uvicorn.Config(app, host=host, port=self.port, log_level="warning",
+                                lifespan="on", ws=WS_IMPL)
+        self.server = uvicorn.Server(config)
+        self.server.install_signal_handlers = lambda: None   # not the main thread
+        self._thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    def __enter__(self) -> "BackgroundServer":
+        self._thread.start()
+        deadline = time.monotonic() + 30
+        while not self.server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise DriverError(f"the daemon did not start on {self.url}")
+            time.sleep(0.01)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.server.should_exit = True
+        self._thread.join(15)

@@ -1,0 +1,349 @@
+"""The crane service: one tick of read → safety → control → write → publish → record, and the
+commands that change what the tick does.
+
+All state the tick uses is owned by the control loop's thread. Commands from the web side are
+closures queued with `call()` and executed at the start of the next tick, so they never race
+the tick and their errors come back to the caller; the one exception is `stop_now()`, which
+latches a stop directly (a thread-safe flag write) so that an e-stop waits for nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import concurrent.futures
+import inspect
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from antiswing import __version__
+from antiswing.daemon import planning
+from antiswing.daemon.loop import PERIOD_S, ControlLoop
+from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
+from antiswing.daemon.recorder import Recorder
+from antiswing.daemon.runs import RunBook
+from antiswing.daemon.safety import Safety, StopKind
+from antiswing.daemon.telemetry import TelemetryHub
+from antiswing.drivers.base import Driver, DriverState, Sample
+from antiswing.errors import ConflictError, DriverError, InputError
+from antiswing.sim.params import CraneConfig
+
+log = logging.getLogger("antiswing.daemon")
+
+COMMAND_TIMEOUT_S = 2.0
+JOG_HOLD_MAX_S = 1.0
+
+
+def controller_factory():
+    """daemon.controllers.make_controller when that library is installed, else the built-in PD."""
+    try:
+        from antiswing.daemon import controllers
+        return controllers.make_controller, tuple(controllers.CONTROLLERS)
+    except (ImportError, AttributeError):
+        from antiswing.daemon import pd
+        return pd.make_controller, pd.CONTROLLERS
+
+
+class CraneService:
+    def __init__(self, driver: Driver, config: CraneConfig, data_dir: str | Path, *,
+                 clock=None, period_s: float = PERIOD_S, controller: str = "pd",
+                 controller_params: dict[str, float] | None = None) -> None:
+        self.driver, self.config = driver, config
+        self.safety = Safety(config.limits)
+        self.recorder = Recorder(data_dir)
+        self.telemetry = TelemetryHub(rate_hz=1.0 / period_s)
+        self.runs = RunBook(self.recorder)
+        self.loop = ControlLoop(self._tick, clock, period_s, on_error=self._on_tick_error)
+        self._make_controller, self.controller_names = controller_factory()
+        self.controller_name, self.controller_params = controller, dict(controller_params or {})
+        self.controller = self._make_controller(controller, config, **self.controller_params)
+        self._commands: collections.deque = collections.deque()
+        self.motion = None
+        self.motion_t0 = 0.0
+        self.last_sample: Sample | None = None
+        self.last_output = (0.0, 0.0)
+        self.last_reference: Reference | None = None
+        self.seq = 0
+
+    # --- running -----------------------------------------------------------------------------
+    async def run(self, max_ticks: int | None = None) -> None:
+        """Open the driver and tick until stop(); the driver is left safe whatever happens."""
+        await self.driver.open()
+        try:
+            await self.loop.run(max_ticks)
+        finally:
+            await self._shutdown()
+
+    def stop(self) -> None:
+        self.loop.stop()
+
+    async def _shutdown(self) -> None:
+        await self.driver.safe_stop()
+        self.runs.abort("daemon shut down")
+        self.recorder.stop("daemon shut down")
+        await self.driver.close()
+        while self._commands:
+            _, _, future = self._commands.popleft()
+            if not future.done():
+                future.set_exception(DriverError("the daemon is shutting down"))
+
+    async def _on_tick_error(self, exc: BaseException) -> None:
+        self.safety.trip(StopKind.EMERGENCY, f"internal error in the control loop: {exc!r}")
+        await self.driver.safe_stop()
+
+    # --- commands ----------------------------------------------------------------------------
+    def submit(self, fn: Callable, *args) -> concurrent.futures.Future:
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        self._commands.append((fn, args, future))   # deque.append is atomic across threads
+        return future
+
+    async def call(self, fn: Callable, *args, timeout: float = COMMAND_TIMEOUT_S) -> Any:
+        """Run `fn(*args)` on the control loop at its next tick and return its result."""
+        if not self.loop.running:
+            raise DriverError("the control loop is not running")
+        try:
+            return await asyncio.wait_for(asyncio.wrap_future(self.submit(fn, *args)), timeout)
+        except asyncio.TimeoutError:
+            raise DriverError(f"the control loop did not answer within {timeout:g} s") from None
+
+    async def _run_commands(self) -> None:
+        while self._commands:
+            fn, args, future = self._commands.popleft()
+            if future.cancelled():
+                continue
+            try:
+                result = fn(*args)
+                if inspect.isawaitable(result):
+                    result = await result
+            except Exception as exc:   # the command's error belongs to its caller, not the tick
+                future.set_exception(exc)
+            else:
+                future.set_result(result)
+
+    def stop_now(self, kind: StopKind, reason: str) -> bool:
+        """Latch a stop from any thread; the next tick acts on it."""
+        changed = self.safety.trip(kind, reason)
+        if changed:
+            log.warning("%s stop: %s", kind.value, reason)
+        return changed
+
+    # --- the tick ------------------------------------------------------------------------------
+    async def _tick(self, k: int) -> None:
+        await self._run_commands()
+        sample = await self._read()
+        if sample is None:
+            return
+        violation = self.safety.violation(sample)
+        if violation is not None:
+            self.stop_now(*violation)
+        u, ref = await self._actuate(sample)
+        self._emit(sample, u, ref)
+        self._advance_run(sample)
+
+    async def _read(self) -> Sample | None:
+        if self.driver.state is DriverState.FAULT:
+            return None
+        try:
+            return await self.driver.read()
+        except DriverError as exc:
+            self.stop_now(StopKind.EMERGENCY, f"driver link lost: {exc}")
+            await self.driver.safe_stop()
+            self.runs.abort(f"driver link lost: {exc}")
+            return None
+
+    async def _actuate(self, sample: Sample) -> tuple[tuple[float, float], Reference | None]:
+        if self.safety.emergency or self.driver.state is not DriverState.ENABLED:
+            if self.driver.state is DriverState.ENABLED:
+                await self.driver.safe_stop()
+            if self.safety.emergency:
+                self.runs.abort(f"emergency stop: {self.safety.reason}")
+            self.motion = None
+            return (0.0, 0.0), None
+        if self.safety.latched and not isinstance(self.motion, Decelerate):
+            self._begin_protective_stop(sample)
+        if self.motion is None:
+            self._set_motion(Hold(sample.x, sample.gamma), sample.t)
+        ref = self.motion.reference(sample.t - self.motion_t0)
+        u = self.controller.update(sample.t, sample, ref)
+        limit = self.config.crane.voltage_limit_v
+        u = tuple(min(max(float(v), -limit), limit) for v in u)
+        u = self.safety.guard_output(sample, *u)
+        await self.driver.write(*u)
+        return u, ref
+
+    def _begin_protective_stop(self, sample: Sample) -> None:
+        self.runs.abort(f"protective stop: {self.safety.reason}")
+        start = self.last_reference or Reference(sample.x, sample.gamma)
+        crane = self.config.crane
+        # Half the drive's authority: enough to stop quickly, with margin left for the feedback.
+        decel_x = 0.5 * crane.motor_gain_x * crane.voltage_limit_v
+        decel_g = 0.5 * crane.motor_gain_gamma * crane.voltage_limit_v
+        self._set_motion(Decelerate(start, decel_x, decel_g), sample.t)
+
+    def _set_motion(self, motion, t: float) -> None:
+        self.motion, self.motion_t0 = motion, t
+
+    def _emit(self, sample: Sample, u: tuple[float, float], ref: Reference | None) -> None:
+        self.last_sample, self.last_output, self.last_reference = sample, u, ref
+        self.seq += 1
+        nan = math.nan
+        row = {"t": sample.t, "x": sample.x, "gamma": sample.gamma, "phi": sample.phi,
+               "theta": sample.theta, "u_x": u[0], "u_gamma": u[1], "L": sample.L,
+               "x_ref": ref.x if ref else nan, "gamma_ref": ref.gamma if ref else nan,
+               "x_ref_dot": ref.x_dot if ref else nan,
+               "gamma_ref_dot": ref.gamma_dot if ref else nan,
+               "flags": float(int(sample.flags)), "seq": float(self.seq)}
+        self.recorder.add(row)
+        frame = {k: (None if isinstance(v, float) and math.isnan(v) else v)
+                 for k, v in row.items()}
+        frame.update(seq=self.seq, flags=int(sample.flags), wall=time.time(), mode=self.mode,
+                     stop=self.safety.kind.value if self.safety.kind else None)
+        self.telemetry.publish(frame)
+
+    def _advance_run(self, sample: Sample) -> None:
+        if self.runs.active is None or self.motion is not self.runs.active.motion:
+            return
+        if self.motion.done(sample.t - self.motion_t0):
+            end = self.motion.reference(sample.t - self.motion_t0)
+            self._set_motion(Hold(end.x, end.gamma), sample.t)
+            self.runs.finish(sample.t)
+
+    @property
+    def mode(self) -> str:
+        if self.driver.state is DriverState.FAULT:
+            return "fault"
+        if self.safety.emergency:
+            return "emergency_stop"
+        if self.driver.state is not DriverState.ENABLED:
+            return "disabled"
+        return getattr(self.motion, "kind", "hold")
+
+    # --- command bodies (run on the control loop by `call`) ------------------------------------
+    async def cmd_enable(self) -> dict:
+        self.safety.require_clear("enable the drives")
+        if self.driver.state is DriverState.FAULT:
+            await self.driver.reset_fault()
+        await self.driver.enable()
+        self.controller.reset()
+        self.motion = None   # the next tick holds wherever the crane is
+        return {"driver": self.driver.state.value}
+
+    async def cmd_disable(self) -> dict:
+        self.runs.abort("drives disabled")
+        await self.driver.disable()
+        self.motion = None
+        return {"driver": self.driver.state.value}
+
+    def cmd_reset(self) -> dict:
+        was = self.safety.describe()
+        self.safety.reset()
+        self.motion = None if self.driver.state is DriverState.ENABLED else self.motion
+        return {"reset": was}
+
+    def _require_motion_allowed(self, action: str) -> Sample:
+        self.safety.require_clear(action)
+        if self.driver.state is not DriverState.ENABLED:
+            raise ConflictError(f"cannot {action}: the drives are {self.driver.state.value}; "
+                                "POST /api/driver/enable first")
+        if self.runs.active is not None:
+            raise ConflictError(f"cannot {action}: a {self.runs.active.kind} run is in progress")
+        if self.last_sample is None:
+            raise ConflictError(f"cannot {action}: no measurement yet")
+        return self.last_sample
+
+    def cmd_maneuver(self, req: dict) -> dict:
+        sample = self._require_motion_allowed("start a maneuver")
+        motion = planning.plan_maneuver(req, sample.x, sample.gamma, self.config, self.safety)
+        return self._start_run(motion, req, sample)
+
+    def cmd_identify(self, req: dict) -> dict:
+        sample = self._require_motion_allowed("start an identification run")
+        motion = planning.plan_identification(req, sample.x, sample.gamma, self.safety)
+        return self._start_run(motion, req, sample)
+
+    def _start_run(self, motion, req: dict, sample: Sample) -> dict:
+        meta = {"kind": motion.kind, "request": req, "driver": self.driver.name,
+                "controller": {"name": self.controller_name, "params": self.controller_params},
+                "software_version": __version__, "start_t": sample.t}
+        run = self.runs.start(motion, req.get("record"), self.config, meta)
+        self.controller.reset()
+        self._set_motion(motion, sample.t)
+        return run.describe()
+
+    def cmd_jog(self, x_dot: float, gamma_dot: float, hold_s: float) -> dict:
+        if not 0 < hold_s <= JOG_HOLD_MAX_S:
+            raise InputError(f"hold_s must be in (0, {JOG_HOLD_MAX_S}] s, got {hold_s}")
+        if isinstance(self.motion, Jog):
+            self.safety.require_clear("jog")
+            self.motion.renew(x_dot, gamma_dot, hold_s, self.last_sample.t - self.motion_t0)
+        else:
+            sample = self._require_motion_allowed("jog")
+            start = self.last_reference or Reference(sample.x, sample.gamma)
+            self._set_motion(Jog(start, x_dot, gamma_dot, hold_s, self.safety.bounds()),
+                             sample.t)
+        return {"mode": "jog", "x_dot": x_dot, "gamma_dot": gamma_dot, "hold_s": hold_s}
+
+    def cmd_controller(self, name: str, params: dict[str, float]) -> dict:
+        if self.runs.active is not None:
+            raise ConflictError("cannot change the controller while a run is in progress")
+        if name not in self.controller_names:
+            raise InputError(f"name: unknown controller {name!r} (available: "
+                             f"{', '.join(self.controller_names)})")
+        self.controller = self._make_controller(name, self.config, **params)
+        self.controller_name, self.controller_params = name, dict(params)
+        self.motion = None
+        return self.describe_controller()
+
+    def cmd_crane(self, changes: dict[str, float]) -> dict:
+        if self.runs.active is not None:
+            raise ConflictError("cannot change the crane parameters while a run is in progress")
+        config = self.config.replace_crane(**changes)
+        controller = self._make_controller(self.controller_name, config, **self.controller_params)
+        self.config, self.controller = config, controller
+        self.driver.reconfigure(config)
+        self.motion = None
+        return config.crane.to_dict()
+
+    def cmd_record_start(self, name: str | None, notes: str | None) -> dict:
+        if self.runs.active is not None:
+            raise ConflictError("a run is being recorded already")
+        meta = {"kind": "manual", "driver": self.driver.name, "notes": notes or "",
+                "controller": {"name": self.controller_name, "params": self.controller_params},
+                "software_version": __version__}
+        return {"recording": self.recorder.start(name, self.config, meta)}
+
+    def cmd_record_stop(self) -> dict:
+        if self.runs.active is not None:
+            raise ConflictError(f"the recording belongs to a {self.runs.active.kind} run; "
+                                "it stops when the run ends")
+        return {"recording": self.recorder.stop()}
+
+    def describe_controller(self) -> dict:
+        return {"name": self.controller_name, "params": self.controller_params,
+                "available": list(self.controller_names)}
+
+    def status(self) -> dict:
+        s = self.last_sample
+        return {
+            "mode": self.mode,
+            "driver": {"name": self.driver.name, "state": self.driver.state.value,
+                       "fault": self.driver.fault_reason or None},
+            "stop": self.safety.describe(),
+            "controller": self.describe_controller(),
+            "sample": None if s is None else {"t": s.t, "x": s.x, "gamma": s.gamma,
+                                              "phi": s.phi, "theta": s.theta, "L": s.L,
+                                              "flags": int(s.flags)},
+            "output": {"u_x": self.last_output[0], "u_gamma": self.last_output[1]},
+            "reference": None if self.last_reference is None else self.last_reference._asdict(),
+            "run": self.runs.describe(),
+            "recording": {"active": self.recorder.active, "errors": self.recorder.errors,
+                          "last_error": self.recorder.last_error},
+            "loop": self.loop.stats(),
+            "telemetry": self.telemetry.describe(),
+            "crane": self.config.crane.to_dict(),
+            "limits": dict(zip(("x_min_m", "x_max_m", "gamma_min_rad", "gamma_max_rad"),
+                               self.safety.bounds()), swing_max_rad=self.config.limits.swing_max_rad),
+        }
