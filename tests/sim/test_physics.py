@@ -330,3 +330,35 @@ def test_slow_hoisting_keeps_the_adiabatic_invariant():
     scaled = phi[peaks] * L[peaks] ** 0.75
     assert phi[peaks[-1]] > 1.5 * phi[peaks[0]]
     np.testing.assert_allclose(scaled, scaled[0], rtol=0.01)
+
+
+def _load_kinematics(states):
+    """World position of the load and the unit cable vector (trolley to load) per sample."""
+    x, gamma, phi, theta = (states[:, i] for i in (ix.X, ix.GAMMA, ix.PHI, ix.THETA))
+    c, s = np.cos(gamma), np.sin(gamma)
+    rel = (-np.sin(phi) * np.cos(theta), np.sin(theta), -np.cos(phi) * np.cos(theta))
+    cable = np.stack([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], rel[2]])
+    trolley = np.stack([c * x, s * x, np.zeros_like(x)])
+    return trolley + states[:, ix.L] * cable, cable
+
+
+def test_energy_balance_of_a_hoisting_slewing_travelling_crane():
+    """Everything moving and driven: ΔE = drive work + ∫ −T L̇ dt, with the cable tension from
+    Newton on the load, T = −m (a + g e_z)·n, its acceleration a by second differences of its
+    world position. Constant voltages, so the drive work is Q·Δq exactly."""
+    p = ix.frictionless(ix.base_params(CFG))
+    state = ix.initial_state(L0, x=0.6, phi=0.3, theta=0.2, phi_dot=0.4, theta_dot=-0.3)
+    state[ix.XD], state[ix.GAMMAD], state[ix.LD] = 0.1, 0.5, -0.05
+    u_x, u_gamma, L_ddot = 0.3, 0.2, 0.005
+    states = simulate(p, state, as_inputs(np.full(1000, u_x), u_gamma, np.full(1000, L_ddot)))
+    position, cable = _load_kinematics(states)
+    accel = (position[:, 2:] - 2 * position[:, 1:-1] + position[:, :-2]) / DT ** 2
+    accel[2] += G
+    tension = -CFG.crane.load_mass_kg * np.einsum("ij,ij->j", accel, cable[:, 1:-1])
+    cable_work = simpson(-tension * states[1:-1, ix.LD], dx=DT)
+    inner = states[[1, -2]]
+    drive_work = (p[ix.M_TROLLEY] * p[ix.KMX] * u_x * np.diff(inner[:, ix.X])[0]
+                  + p[ix.J0] * p[ix.KMG] * u_gamma * np.diff(inner[:, ix.GAMMA])[0])
+    change = energy(inner[1], p) - energy(inner[0], p)
+    assert abs(cable_work) > 1.0 and abs(drive_work) > 1.0
+    assert change - drive_work == pytest.approx(cable_work, rel=1e-4)
