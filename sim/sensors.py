@@ -113,3 +113,14 @@ class Sensors:
         return {"mode": self.mode, "noise_counts": self.noise_counts, "seed": self.seed,
                 "edges_per_line": self.edges_per_line, "random_phase": self.random_phase,
                 "offsets": self.offsets, "resolutions": dict(self.resolutions)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Sensors":
+        """The sensors a `to_dict()` describes (`resolutions` follow from the hardware)."""
+        if not isinstance(data, Mapping):
+            raise InputError(f"sensors must be a JSON object, got {type(data).__name__}")
+        known = {"mode", "noise_counts", "seed", "edges_per_line", "random_phase", "offsets"}
+        for key in data:
+            if key not in known | {"resolutions"}:
+                raise InputError(f"sensors: unknown key {key!r}")
+        return cls(**{key: data[key] for key in known if key in data})

@@ -135,6 +135,16 @@ def test_to_dict_is_json_and_describes_the_model():
     assert doc["resolutions"]["x"] == pytest.approx(X_STEP_M, rel=1e-12)
 
 
+def test_from_dict_rebuilds_the_same_sensors():
+    sensors = Sensors("realistic", noise_counts=0.5, seed=4, random_phase=True,
+                      offsets={"theta": -0.003})
+    states = np.random.default_rng(0).normal(size=(20, ix.N_STATE))
+    again = Sensors.from_dict(json.loads(json.dumps(sensors.to_dict())))
+    assert np.array_equal(again.measure_many(states), sensors.measure_many(states))
+    with pytest.raises(InputError, match="'gain'"):
+        Sensors.from_dict({"mode": "ideal", "gain": 2})
+
+
 @pytest.mark.parametrize("kwargs, named", [
     ({"mode": "perfect"}, "mode"),
     ({"mode": "realistic", "edges_per_line": 3}, "edges_per_line"),
