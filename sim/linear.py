@@ -87,7 +87,7 @@ def linear_state_space(config, x0: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def normalised_rhs(tau, state, u, params: dict | None = None) -> np.ndarray:
-    """d/dτ of (x̄, γ, φ, θ, x̄′, γ′, φ′, θ′) under eqs. (6)-(9); u = (V̄x, V̄γ), params {"a": …}."""
+    """d/dτ of (x̄, γ, φ, θ, x̄′, γ′, φ′, θ′) under eqs. (6)-(9); u = (V̄x, V̄γ); params {"a"}."""
     a = A_NORMALISED if params is None else params.get("a", A_NORMALISED)
     state = _rows(state)
     _check_inputs(u)
@@ -97,7 +97,8 @@ def normalised_rhs(tau, state, u, params: dict | None = None) -> np.ndarray:
     return np.concatenate([state[4:8], np.stack(np.broadcast_arrays(*accel))])
 
 
-def normalised_state_space(x0_norm: float, a: float = A_NORMALISED) -> tuple[np.ndarray, np.ndarray]:
+def normalised_state_space(x0_norm: float,
+                           a: float = A_NORMALISED) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of eqs. (6)-(9) at a frozen normalised radius x̄0 = x0/L."""
     _check_radius("x0_norm", x0_norm)
     A = np.zeros((8, 8))
