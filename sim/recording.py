@@ -305,6 +305,9 @@ def _read_text(path: Path) -> str:
 
 def _header(path: Path, line: str, required: tuple[str, ...]) -> tuple[str, ...]:
     names = tuple(cell.strip() for cell in line.split(","))
+    if all(_is_number(name) for name in names):
+        raise RecordingError(f"{path} line 1: the header row is missing (line 1 holds numbers; "
+                             f"it must name the columns, at least {','.join(required)})")
     for index, name in enumerate(names):
         if not name:
             raise RecordingError(f"{path} line 1: column {index + 1} of the header has no name")

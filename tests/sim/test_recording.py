@@ -221,6 +221,7 @@ def test_write_recording_refuses_bad_columns(tmp_path, edit, named):
     ("", "empty file"),
     ("\n\n", "empty file"),
     ("t,x,gamma,u_x\n0,0,0,0\n", "missing required columns: phi, theta, u_gamma"),
+    ("0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n", "header row is missing"),
     (HEADER + ",x\n", "duplicate column 'x'"),
     (HEADER + ",,L\n", "column 8 of the header has no name"),
     (rows("0,0,0,0,0,0,0", "0.01,0,zero,0,0,0,0", "0.02,0,0,0,0,0,0"),
