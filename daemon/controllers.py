@@ -286,9 +286,10 @@ COMMON_PARAMS = {"kp": 100.0, "kd": 20.0, "rate_filter_s": 0.02, "x_floor_m": 0.
 LAW_PARAMS = {
     "none": {},
     "pd": {},
-    "delay": {"k_del": -90.0, "tau_del": 0.1},
-    "delay2": {"k_del": 0.33, "tau_del": 0.31},
-    "swing_pd": {"kp_swing": None, "kd_swing": None},     # None: designed by damping.py
+    # None: designed by damping.py (the best-damped point of the map, not the paper's numbers)
+    "delay": {"k_del": None, "tau_del": None},
+    "delay2": {"k_del": None, "tau_del": None},
+    "swing_pd": {"kp_swing": None, "kd_swing": None},
     "fuzzy": {"rules": None, "a": 1 / 3, "b": 2 / 3, "k_phi": None, "k_phid": None, "k_v": None},
 }
 CONTROLLER_NAMES = tuple(LAW_PARAMS)
@@ -322,9 +323,14 @@ def _check_params(name: str, params: dict) -> dict:
 def _swing_law(name: str, p: dict, scaling: Scaling):
     if name in ("none", "pd"):
         return NoSwing()
-    if name == "delay":
-        return DelaySwing(p["k_del"], p["tau_del"], scaling.period)
-    if name == "delay2":
+    if name in ("delay", "delay2"):
+        if p["k_del"] is None or p["tau_del"] is None:
+            from antiswing.daemon.damping import design_delay
+            k_del, tau_del, _ = design_delay(name, p["kp"], p["kd"])
+            p["k_del"] = k_del if p["k_del"] is None else p["k_del"]
+            p["tau_del"] = tau_del if p["tau_del"] is None else p["tau_del"]
+        if name == "delay":
+            return DelaySwing(p["k_del"], p["tau_del"], scaling.period)
         return Delay2Swing(p["k_del"], p["tau_del"], scaling.period, p["kp"], p["kd"])
     if name == "swing_pd":
         if p["kp_swing"] is None or p["kd_swing"] is None:

@@ -24,9 +24,11 @@ its damping ratio ζ = −Re s/|s|. A point is unstable when any root has Re s �
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
+import scipy.optimize
 
 A_SWING = 4.0 * math.pi ** 2
 KP_DEFAULT, KD_DEFAULT = 100.0, 20.0
@@ -210,3 +212,32 @@ def design_swing_pd(kp=KP_DEFAULT, kd=KD_DEFAULT) -> tuple[float, float, float]:
     zeta = np.where(stable, zeta, np.nan)
     i, j = np.unravel_index(np.nanargmax(zeta), zeta.shape)
     return float(kps[i, j]), float(kds[i, j]), float(zeta[i, j])
+
+
+DESIGN_RANGES = {"delay": ((-300.0, 0.0), (0.01, 0.3)), "delay2": ((0.0, 1.0), (0.01, 0.6))}
+
+
+@functools.lru_cache(maxsize=8)
+def design_delay(controller: str, kp: float = KP_DEFAULT, kd: float = KD_DEFAULT,
+                 order: int = 20) -> tuple[float, float, float]:
+    """(Kdel, τdel/T, ζ) maximising the exact dominant damping ratio: the best point of a coarse
+    Padé map, refined by Nelder-Mead on the true quasi-polynomial's roots."""
+    (k_lo, k_hi), (t_lo, t_hi) = DESIGN_RANGES[controller]
+    ks, taus = np.linspace(k_lo, k_hi, 41), np.linspace(t_lo, t_hi, 41)
+    kk, tt = np.meshgrid(ks, taus, indexing="ij")
+    zeta, _ = damping_ratio(controller, kk, tt, order, kp, kd)
+    i, j = np.unravel_index(np.nanargmax(zeta), zeta.shape)
+
+    def negative_zeta(z):
+        if not (k_lo <= z[0] <= k_hi and t_lo <= z[1] <= t_hi):
+            return 1.0
+        value, _ = damping_ratio(controller, z[0], z[1], order, kp, kd, exact=True)
+        return -float(value) if np.isfinite(value) else 1.0
+
+    start = np.array([kk[i, j], tt[i, j]])
+    steps = np.array([(k_hi - k_lo) / 40, (t_hi - t_lo) / 40])
+    result = scipy.optimize.minimize(
+        negative_zeta, start, method="Nelder-Mead",
+        options={"initial_simplex": [start, start + [steps[0], 0], start + [0, steps[1]]],
+                 "xatol": 1e-4, "fatol": 1e-6, "maxfev": 200})
+    return float(result.x[0]), float(result.x[1]), -float(result.fun)

@@ -1,10 +1,15 @@
 """Designing the fuzzy controller: rules mapped from the delay controller, then sets tuned.
 
-Mapping (section 4.2.2): the delay law Vs = Kdel·φ(τ − τdel) (Kdel = −90, τdel = 0.1) runs in
+Mapping (section 4.2.2): the delay law Vs = Kdel·φ(τ − τdel) with the paper's design Kdel = −90,
+τdel = 0.1 (also the scaling Kv = −90 φmax of eq. 37) runs in
 closed loop on the normalised linear model from several initial swings and transfer distances;
 every sample (Kφ φ, Kφ̇ φ′, Vs/Kv) enters the Wang-Mendel degree rule (38). The linear model is
 odd, so each run is paired with its mirror image (all signs flipped): the table comes out
-antisymmetric by the physics, not by forcing it.
+antisymmetric by the physics, not by forcing it. Why not map our own optimum of the delay map
+(damping.design_delay, Kdel ≈ −65, τdel ≈ 0.12, ζ 0.43 against 0.40)? Its table has ZO in the
+(PS, ZO) cells, so a lower gain at small swings: on the simulated crane with the paper's stiction
+the anti-swing action then falls into the compensation's dead zone and a 0.5° stick-slip cycle
+remains. The paper's point keeps PS there and settles.
 
 Tuning (the paper's future work): the membership peaks a, b and multipliers of the three scaling
 factors are chosen by Nelder-Mead to minimise a stated cost over a set of transfers and initial
@@ -30,7 +35,6 @@ from antiswing.daemon.damping import A_SWING
 from antiswing.daemon.fuzzy import LABELS, PHI_MAX, FuzzyLaw, RuleTable, wang_mendel
 from antiswing.errors import InputError
 
-K_DEL, TAU_DEL = -90.0, 0.1
 K_PHID = 1.0 / 1.5
 MAPPING_SWINGS_DEG = (0.0, 2.5, 5.0, 7.5, 10.0, 12.5)
 MAPPING_DISTANCES = (0.0, 0.2, 0.5, 0.83, 1.2)     # cable lengths; 0.83 is the paper's 0.75 m
@@ -45,8 +49,11 @@ def mapping_scenarios() -> list[ll.Scenario]:
     return runs
 
 
-def mapping_samples(k_del: float = K_DEL, tau_del: float = TAU_DEL, duration: float = 6.0):
-    """Normalised (x1, x2, y) samples of the delay controller's runs."""
+K_DEL, TAU_DEL = -90.0, 0.1     # the delay design the fuzzy controller maps (see above)
+
+
+def mapping_samples(k_del: float, tau_del: float, duration: float = 6.0):
+    """Normalised (x1, x2, y) samples of the delay controller's runs; y = Vs/Kv, Kv = Kdel φmax."""
     law = ll.Law(ll.LAW_DELAY, k_del=k_del, tau_del=tau_del)
     _, states, actions, _ = ll.simulate(law, mapping_scenarios(), duration)
     x1 = states[:, :-1, 2].ravel() / PHI_MAX
@@ -56,8 +63,10 @@ def mapping_samples(k_del: float = K_DEL, tau_del: float = TAU_DEL, duration: fl
 
 
 @functools.lru_cache(maxsize=4)
-def generate_rules(k_del: float = K_DEL, tau_del: float = TAU_DEL) -> RuleTable:
+def generate_rules(k_del: float | None = None, tau_del: float | None = None) -> RuleTable:
     """Table 1 regenerated: rules from the delay controller's behaviour (cached per design)."""
+    if k_del is None or tau_del is None:
+        k_del, tau_del = K_DEL, TAU_DEL
     return wang_mendel(*mapping_samples(k_del, tau_del))
 
 
