@@ -59,3 +59,7 @@ class ForbiddenError(AuthenticationError):
 class ConflictError(AntiswingError, RuntimeError):
     """A command conflicts with the daemon's state: another client holds the operator lease,
     a stop is latched, a run is in progress (HTTP 409)."""
+
+
+class DaemonUnreachableError(AntiswingError, ConnectionError):
+    """The daemon's API does not answer (not started, wrong URL, gone away)."""
