@@ -19,6 +19,7 @@ COMMANDS = (
     "antiswing.commands.simulate",
     "antiswing.commands.demo",
     "antiswing.commands.daemon",
+    "antiswing.commands.paper",
 )
 
 
