@@ -38,7 +38,7 @@ class Safety:
         self.reason = ""
         self.since: float | None = None
         self.trips = 0
-        self._was_outside = False
+        self._outside_kind: StopKind | None = None
 
     # --- the latch --------------------------------------------------------------------------
     @property
@@ -73,10 +73,11 @@ class Safety:
 
     # --- limits on measured samples ----------------------------------------------------------
     def violation(self, sample: Sample) -> tuple[StopKind, str] | None:
-        """A stop to latch for this sample, on the transition from inside the limits to outside."""
+        """A stop to latch for this sample, on the transition from inside the limits to outside
+        (or to a violation of a stronger kind)."""
         found = self._outside(sample)
-        was, self._was_outside = self._was_outside, found is not None
-        return found if found is not None and not was else None
+        was, self._outside_kind = self._outside_kind, found[0] if found else None
+        return found if found is not None and found[0] is not was else None
 
     def _outside(self, s: Sample) -> tuple[StopKind, str] | None:
         lim = self.limits

@@ -267,7 +267,8 @@ class CraneService:
     def _start_run(self, motion, req: dict, sample: Sample) -> dict:
         meta = {"kind": motion.kind, "request": req, "driver": self.driver.name,
                 "controller": {"name": self.controller_name, "params": self.controller_params},
-                "software_version": __version__, "start_t": sample.t}
+                "software_version": __version__, "start_t": sample.t,
+                "start": {"x": sample.x, "gamma": sample.gamma}}
         run = self.runs.start(motion, req.get("record"), self.config, meta)
         self.controller.reset()
         self._set_motion(motion, sample.t)

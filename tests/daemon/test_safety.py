@@ -1,0 +1,184 @@
+"""Safety: latched stops, limits, and the safe state on every failure path."""
+
+import asyncio
+import json
+
+import pytest
+
+from antiswing.daemon.safety import Safety, StopKind
+from antiswing.drivers.base import DriverState, Sample, Status
+from antiswing.errors import InfeasibleError, SafetyError
+from antiswing.sim import layout as ix
+from antiswing.sim.params import Limits
+from daemon_harness import AUTH, api, frames, make_service, running, ticks, until
+
+
+def run(coro):
+    return asyncio.run(coro)
+
+
+def sample(x=0.5, gamma=0.0, phi=0.0, theta=0.0):
+    return Sample(0.0, x, gamma, phi, theta, 0.9, Status.LINK_OK)
+
+
+def test_stops_latch_and_emergency_overrides_protective():
+    safety = Safety(Limits())
+    assert safety.trip(StopKind.PROTECTIVE, "swing")
+    assert not safety.trip(StopKind.PROTECTIVE, "again")
+    assert safety.trip(StopKind.EMERGENCY, "button")
+    assert not safety.trip(StopKind.PROTECTIVE, "weaker")
+    assert safety.kind is StopKind.EMERGENCY and safety.reason == "button"
+    with pytest.raises(SafetyError, match="emergency stop latched \\(button\\)"):
+        safety.require_clear("jog")
+    safety.reset()
+    safety.require_clear("jog")
+
+
+def test_limit_violation_is_edge_triggered_with_a_margin():
+    safety = Safety(Limits(x_max_m=1.2), margin_x_m=0.02)
+    assert safety.violation(sample(x=1.21)) is None          # inside the trip margin
+    kind, reason = safety.violation(sample(x=1.25))
+    assert kind is StopKind.EMERGENCY and "x = 1.2500" in reason
+    assert safety.violation(sample(x=1.26)) is None          # still outside: no new trip
+    assert safety.violation(sample(x=1.0)) is None
+    assert safety.violation(sample(phi=0.6))[0] is StopKind.PROTECTIVE
+    assert safety.violation(sample(theta=float("nan")))[0] is StopKind.EMERGENCY
+
+
+def test_output_guard_and_travel_check():
+    safety = Safety(Limits(x_min_m=0.05, x_max_m=1.2))
+    assert safety.guard_output(sample(x=1.2), 3.0, 1.0) == (0.0, 1.0)
+    assert safety.guard_output(sample(x=1.2), -3.0, 1.0) == (-3.0, 1.0)   # back inside is fine
+    assert safety.guard_output(sample(x=0.04), -3.0, 0.0) == (0.0, 0.0)
+    with pytest.raises(InfeasibleError, match="x_m: .*1.3000"):
+        safety.check_travel(0.3, 1.3, 0.0, 0.0)
+
+
+async def moving(service, client):
+    await client.post("/api/driver/enable", headers=AUTH)
+    response = await client.post("/api/maneuver", headers=AUTH,
+                                 json={"kind": "translate", "x_m": 0.6})
+    assert response.status_code == 200, response.text
+    await until(lambda: service.last_reference.x_dot > 0.2, service)
+    return response.json()["recording"]
+
+
+def test_estop_during_a_maneuver_zeroes_the_output_at_the_next_tick(tmp_path):
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            name = await moving(service, client)
+            sub = service.telemetry.subscribe(maxlen=10_000)
+            await ticks(service, 3)
+            last_seq = service.seq
+            service.stop_now(StopKind.EMERGENCY, "test")
+            await ticks(service, 200)
+            refused = await client.post("/api/jog", headers=AUTH, json={"x_dot": 0.1})
+            return name, frames(sub), last_seq, refused, service.driver.true_state
+
+    name, got, last_seq, refused, state = run(scenario())
+    by_seq = {f["seq"]: f for f in got}
+    assert by_seq[last_seq]["u_x"] != 0.0 and by_seq[last_seq]["stop"] is None
+    after = [f for f in got if f["seq"] > last_seq]
+    assert after[0]["seq"] == last_seq + 1
+    assert all(f["u_x"] == 0.0 and f["u_gamma"] == 0.0 for f in after)
+    assert all(f["stop"] == "emergency" and f["mode"] == "emergency_stop" for f in after)
+    assert state[ix.VX_APPLIED] == 0.0                     # the plant really gets no drive
+    assert refused.status_code == 409
+    sidecar = json.loads((tmp_path / f"{name}.json").read_text())
+    assert "emergency stop" in sidecar["recording"]["error"]
+
+
+def test_protective_stop_decelerates_and_holds(tmp_path):
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            await moving(service, client)
+            response = await client.post("/api/estop", json={"kind": "protective"})
+            sub = service.telemetry.subscribe(maxlen=10_000)
+            await ticks(service, 300)
+            return response, frames(sub), service.driver.state
+
+    response, got, state = run(scenario())
+    assert response.json()["kind"] == "protective"
+    assert state is DriverState.ENABLED                      # held under control, not dropped
+    assert all(f["mode"] == "protective_stop" for f in got)
+    speeds = [abs(f["x_ref_dot"]) for f in got]
+    # 0.5 * Kmx * Vmax = 5 m/s² brings any speed of this move to rest well within 0.2 s
+    assert speeds[0] > 0 and max(speeds[20:]) == 0.0
+    assert max(f["x"] for f in got[100:]) - min(f["x"] for f in got[100:]) < 0.005
+
+
+def test_lost_driver_link_means_emergency_stop_and_aborted_run(tmp_path):
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            name = await moving(service, client)
+            service.driver.cut_link()
+            await ticks(service, 5)
+            status = (await client.get("/api/status")).json()
+            return name, status
+
+    name, status = run(scenario())
+    assert status["mode"] == "fault" and status["driver"]["state"] == "fault"
+    assert "link lost" in status["stop"]["reason"]
+    assert status["run"]["last"]["status"] == "aborted"
+    assert "link lost" in json.loads((tmp_path / f"{name}.json").read_text())["recording"]["error"]
+
+
+def test_exception_in_the_loop_puts_the_crane_in_safe_state(tmp_path):
+    service = make_service(tmp_path)
+
+    class Broken:
+        def reset(self):
+            pass
+
+        def update(self, t, measurement, reference):
+            raise ZeroDivisionError("controller bug")
+
+    async def scenario():
+        async with api(service) as client:
+            await client.post("/api/driver/enable", headers=AUTH)
+            await ticks(service, 5)
+            service.controller = Broken()
+            await ticks(service, 5)
+            return (await client.get("/api/status")).json()
+
+    status = run(scenario())
+    assert status["mode"] == "emergency_stop" and "controller bug" in status["stop"]["reason"]
+    assert status["driver"]["state"] == "open" and status["loop"]["errors"] == 1
+
+
+@pytest.mark.parametrize("start, kind", [({"x": 1.25}, "emergency"),
+                                         ({"x": 0.5, "phi": 0.6}, "protective")])
+def test_measured_state_outside_the_limits_stops_the_crane(tmp_path, start, kind):
+    service = make_service(tmp_path, start=start)
+
+    async def scenario():
+        async with api(service) as client:
+            await client.post("/api/driver/enable", headers=AUTH)
+            await ticks(service, 3)
+            return (await client.get("/api/status")).json()
+
+    assert run(scenario())["stop"]["kind"] == kind
+
+
+def test_shutdown_leaves_the_driver_safe_and_the_recording_closed(tmp_path):
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with running(service):
+            await service.call(service.cmd_enable)
+            name = (await service.call(service.cmd_maneuver,
+                                       {"kind": "translate", "x_m": 0.5}))["recording"]
+            await ticks(service, 50)
+        return name
+
+    name = run(scenario())
+    assert service.driver.state is DriverState.CLOSED
+    sidecar = json.loads((tmp_path / f"{name}.json").read_text())
+    assert sidecar["recording"]["error"] == "daemon shut down"
+    assert sidecar["recording"]["rows"] > 40
