@@ -1,0 +1,163 @@
+"""Which effect is missing: fit each candidate, score it on windows it was not fitted on.
+
+Cross-validation: the horizon windows alternate between two folds; each candidate is fitted on
+one fold and scored on the other, and the other way round, so every window is scored by a fit
+that never saw it. An extra parameter that only fits noise gains nothing on unseen windows.
+
+Significance (both must hold):
+  1. the held-out normalised error falls by at least MIN_REDUCTION (10 %): on recordings
+     without a hidden effect the best candidate's held-out reduction stays below 3 %
+     (tests/ident/test_diagnose.py measures it), and
+  2. the gain is consistent across windows: the paired t statistic of the per-window held-out
+     squared error (base minus candidate) is at least MIN_T (3), i.e. the improvement is not
+     one lucky window.
+Two candidates explain the data equally (look-alikes) when the better one's per-window
+advantage over the other is not significant (t < MIN_T) and their reductions are within 20 %.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from antiswing.ident import evidence
+from antiswing.ident.fitting import fit
+from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
+from antiswing.ident.predict import Windows, fit_percent
+from antiswing.ident.series import Series
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.effects import EffectSpec, make_spec, registry
+
+MIN_REDUCTION = 0.10
+MIN_T = 3.0
+LOOKALIKE_RATIO = 0.8
+# In-sample squared-error gain below which a candidate is not refined: 5 % of the SSE is 2.5 %
+# of the normalised error, a quarter of what significance needs.
+SCREEN = 0.05
+
+
+@dataclasses.dataclass
+class Scored:
+    """A candidate fitted on each fold and scored on the other."""
+
+    spec: EffectSpec
+    held_out_sse: np.ndarray      # (W,) per window, from the fit that did not see it
+    predictions: np.ndarray       # (W, H, 4) held-out predictions
+    theta: np.ndarray             # mean of the two fold fits
+    stderr: np.ndarray
+    reduction: float = 0.0
+    t_stat: float = 0.0
+    significant: bool = False
+    lookalikes: list = dataclasses.field(default_factory=list)
+
+
+def folds(wins: Windows) -> list[Windows]:
+    """Two interleaved folds of windows (alternating, so both cover the whole record)."""
+    index = np.arange(len(wins.starts))
+    return [Windows(wins.starts[index % 2 == k], wins.length) for k in (0, 1)]
+
+
+def candidates(model: CraneModel) -> list[EffectSpec]:
+    """Every effect and axis of the vocabulary that the model does not have yet."""
+    present = set(model.labels)
+    out = []
+    for effect in registry().values():
+        for axis in (effect.axes or (None,)):
+            spec = make_spec(effect, axis, use="start")
+            if spec.label not in present:
+                out.append(spec)
+    return out
+
+
+def cross_validate(series: Series, base: CraneModel, specs: tuple[EffectSpec, ...],
+                   wins: Windows, spread: np.ndarray, screen: float = 0.0) -> Scored:
+    """Fit `specs` on each fold, predict the other; the held-out error of every window.
+    The second fold's fit starts from the first's (the same physics, other windows)."""
+    parts = folds(wins)
+    free = Free(specs)
+    sse = np.empty(len(wins.starts))
+    pred = np.empty((len(wins.starts), wins.length, 4))
+    thetas, stderrs = [], []
+    for k, (train, test) in enumerate(((parts[0], parts[1]), (parts[1], parts[0]))):
+        start = thetas[0] if thetas else None
+        result = fit(series, Objective(series, base, free, train, spread), start, screen)
+        rows = np.flatnonzero(np.arange(len(wins.starts)) % 2 == 1 - k)
+        pred[rows], sse[rows] = Objective(series, base, free, test, spread).evaluate(result.theta)
+        thetas.append(result.theta)
+        stderrs.append(result.stderr)
+    return Scored(specs[0], sse, pred, np.mean(thetas, axis=0), np.max(stderrs, axis=0))
+
+
+def base_scores(series: Series, base: CraneModel, wins: Windows, spread: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-window SSE and predictions of the model as it stands."""
+    pred, sse = Objective(series, base, Free(()), wins, spread).evaluate(np.zeros(0))
+    return sse, pred
+
+
+def paired_t(better: np.ndarray, worse: np.ndarray) -> float:
+    """t statistic of the per-window gain worse − better (windows as independent pieces)."""
+    gain = worse - better
+    spread = gain.std(ddof=1) / np.sqrt(len(gain))
+    return float(gain.mean() / spread) if spread > 0 else (np.inf if gain.mean() > 0 else 0.0)
+
+
+def _score(scored: Scored, base_sse: np.ndarray) -> None:
+    scored.reduction = 1.0 - np.sqrt(scored.held_out_sse.sum() / base_sse.sum())
+    scored.t_stat = paired_t(scored.held_out_sse, base_sse)
+    scored.significant = bool(scored.reduction >= MIN_REDUCTION and scored.t_stat >= MIN_T)
+
+
+def _mark_lookalikes(ranked: list[Scored]) -> None:
+    for i, first in enumerate(ranked):
+        if not first.significant:
+            continue
+        for other in ranked[i + 1:]:
+            if other.significant and other.reduction >= LOOKALIKE_RATIO * first.reduction \
+                    and paired_t(first.held_out_sse, other.held_out_sse) < MIN_T:
+                first.lookalikes.append(other.spec.label)
+                other.lookalikes.append(first.spec.label)
+
+
+def rank(series: Series, base: CraneModel, wins: Windows, progress=None) -> tuple[list, dict]:
+    """Cross-validate every candidate against the base model; ranked best first."""
+    spread = channel_spread(series, wins)
+    base_sse, base_pred = base_scores(series, base, wins, spread)
+    scored = []
+    specs = candidates(base)
+    for n, spec in enumerate(specs):
+        if progress:
+            progress(f"candidate {n + 1}/{len(specs)}: {spec.label}")
+        item = cross_validate(series, base, (spec,), wins, spread, SCREEN)
+        _score(item, base_sse)
+        scored.append(item)
+    scored.sort(key=lambda s: -s.reduction)
+    _mark_lookalikes(scored)
+    context = {"base_sse": base_sse, "base_pred": base_pred, "spread": spread}
+    return scored, context
+
+
+def candidate_document(item: Scored, series: Series, wins: Windows) -> dict:
+    """The CONTRACTS §3 entry of one candidate (plus its fitted values and look-alikes)."""
+    measured = series.y[wins.samples()].reshape(-1, 4)
+    after = fit_percent(measured, item.predictions.reshape(-1, 4))
+    values = Free((item.spec,)).with_theta(item.theta)[0].values
+    doc = {"effect": item.spec.effect.name, "axis": item.spec.axis,
+           "error_reduction": float(item.reduction),
+           "fit_percent_after": dict(zip(("x", "gamma", "phi", "theta"), map(float, after))),
+           "significant": item.significant, "t_statistic": _finite(item.t_stat),
+           "params": {name: {"value": float(v), "stderr": _finite(s)}
+                      for name, v, s in zip(Free((item.spec,)).names, item.theta,
+                                            item.stderr)},
+           "evidence": evidence.sentence(item.spec.with_values(values), series),
+           "held_out_error": normalised_error(item.held_out_sse.sum())}
+    if item.lookalikes:
+        doc["lookalikes"] = list(item.lookalikes)
+        doc["tell_apart"] = [evidence.tell_apart(item.spec.label, other)
+                             for other in item.lookalikes]
+    return doc
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None

@@ -1,0 +1,148 @@
+"""One sentence of evidence per effect, in physical words, and how to tell look-alikes apart."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from antiswing.sim.effects import EffectSpec
+
+_DRIVE = {"x": ("trolley", "force", "m/s", "m"), "gamma": ("jib", "torque", "rad/s", "rad")}
+_SWING = {"phi": "in-plane swing φ", "theta": "out-of-plane swing θ"}
+
+
+def _v(values, name):
+    return values[name]
+
+
+def _asymmetric(spec, series):
+    part, what, _, _ = _DRIVE[spec.axis]
+    dc, db = _v(spec.values, "delta_coulomb_v"), _v(spec.values, "delta_viscous_vs")
+    more = "+" if dc > 0 else "−"
+    return (f"residual {part} friction differs with the direction of motion: Coulomb level "
+            f"{abs(2 * dc):.2f} V and viscous {abs(2 * db):.2f} V/unit higher moving toward "
+            f"{more}{spec.axis}: friction is direction-dependent, eq. (18)")
+
+
+def _stiction(spec, series):
+    part = _DRIVE[spec.axis][0]
+    return (f"the {part} stays stuck at reversals longer than the model lets it: it breaks "
+            f"away only {spec.values['excess_v']:.2f} V above the Coulomb level, then friction "
+            f"drops at once: stiction, eqs. (19)-(20)")
+
+
+def _stribeck(spec, series):
+    part, what, unit, _ = _DRIVE[spec.axis]
+    return (f"residual {part} {what} rises toward zero speed: friction is "
+            f"{spec.values['static_excess_v']:.2f} V above Coulomb at rest and falls over "
+            f"{spec.values['stribeck_speed']:.3g} {unit}: friction falls with speed, Stribeck")
+
+
+def _position(spec, series):
+    part, what, _, unit = _DRIVE[spec.axis]
+    return (f"residual {part} {what} peaks at one place along the travel: "
+            f"{spec.values['bump_v']:+.2f} V of extra friction at {spec.values['position']:.3g} "
+            f"{unit} over ±{spec.values['width']:.3g} {unit}: friction varies along the travel "
+            f"(wear or a tight spot)")
+
+
+def _tilt(spec, series):
+    tilt = spec.values["tilt_rad"]
+    g = series.config.crane.gravity_ms2
+    volts = g * math.sin(tilt) / series.config.crane.motor_gain_x
+    toward = "+x (outward)" if tilt > 0 else "−x (inward)"
+    return (f"residual trolley force is a constant {volts:+.2f} V toward {toward} whatever the "
+            f"speed and direction: gravity pulls along a jib tilted by {math.degrees(tilt):.2f}°")
+
+
+def _damping(spec, series):
+    c = spec.values["damping_per_s"]
+    half = 2.0 * math.log(2.0) / c if c > 0 else math.inf
+    return (f"the {_SWING[spec.axis]} loses energy the model keeps: a residual torque "
+            f"proportional to the swing rate, c = {c:.3g} 1/s (free amplitude halves in "
+            f"{half:.0f} s): linear swing damping")
+
+
+def _drag(spec, series):
+    k = spec.values["drag_per_rad"]
+    return (f"the {_SWING[spec.axis]} residual grows with the square of the swing rate "
+            f"(k = {k:.3g} 1/rad): large swings decay faster than small ones, aerodynamic drag")
+
+
+def _delay(spec, series):
+    part = _DRIVE[spec.axis][0]
+    return (f"the {part} responds to the command {1000 * spec.values['delay_s']:.0f} ms late, "
+            f"with the response's shape unchanged: a transport delay in the drive")
+
+
+def _lag(spec, series):
+    part = _DRIVE[spec.axis][0]
+    return (f"the {part}'s acceleration rises over {1000 * spec.values['tau_s']:.0f} ms after a "
+            f"command step instead of at once: a first-order lag of the drive")
+
+
+def _saturation(spec, series):
+    part = _DRIVE[spec.axis][0]
+    axis = 0 if spec.axis == "x" else 1
+    level = spec.values["level_v"]
+    share = float(np.mean(np.abs(series.u[:, axis]) > level))
+    return (f"above {level:.2f} V the {part}'s push stops growing with the command "
+            f"({100 * share:.0f} % of the samples are above): the amplifier clips")
+
+
+def _offset(spec, series):
+    offset = spec.values["offset"]
+    unit = "m" if spec.axis == "x" else "rad"
+    return (f"the {spec.axis} measurement is shifted by a constant {offset:+.4g} {unit}: the "
+            f"model's rest position and the measured one differ all the time (encoder "
+            f"initialisation)")
+
+
+def _cable(spec, series):
+    nominal = series.config.crane.cable_length_m
+    real = nominal + spec.values["delta_m"]
+    g = series.config.crane.gravity_ms2
+    return (f"the swing period is {2 * math.pi * math.sqrt(real / g):.3f} s, not the nominal "
+            f"{2 * math.pi * math.sqrt(nominal / g):.3f} s: the cable is {real:.3f} m long, not "
+            f"{nominal:.3f} m")
+
+
+_SENTENCES = {
+    "asymmetric_friction": _asymmetric, "stiction": _stiction, "stribeck_friction": _stribeck,
+    "position_dependent_friction": _position, "rail_tilt": _tilt, "swing_damping": _damping,
+    "swing_drag": _drag, "input_delay": _delay, "motor_lag": _lag,
+    "voltage_saturation": _saturation, "sensor_offset": _offset, "cable_length": _cable,
+}
+
+
+def sentence(spec: EffectSpec, series) -> str:
+    """The evidence for a fitted effect; effects without a sentence say their physics."""
+    writer = _SENTENCES.get(spec.effect.name)
+    return writer(spec, series) if writer else spec.effect.physics
+
+
+# Pairs that predict alike on ordinary closed-loop data, and the experiment that separates them.
+_EXPERIMENTS = {
+    frozenset({"rail_tilt", "asymmetric_friction"}):
+        "while the trolley keeps moving a tilt and direction-dependent friction add the same "
+        "constant force; release the trolley at rest with the drive off (a tilt makes it drift "
+        "or needs a holding voltage of one sign) or move at two constant speeds each way",
+    frozenset({"stiction", "stribeck_friction"}):
+        "sweep the speed slowly through zero: Stribeck friction falls continuously over the "
+        "Stribeck speed, stiction only at breakaway",
+    frozenset({"motor_lag", "input_delay"}):
+        "step the voltage: a delay shifts the response unchanged, a lag rounds its start",
+    frozenset({"swing_damping", "swing_drag"}):
+        "let the load swing freely from a small and from a large amplitude: linear damping "
+        "decays at one rate, drag much faster at the large amplitude",
+    frozenset({"cable_length", "sensor_offset"}):
+        "measure the free swing period at rest: only the cable length changes it",
+}
+
+
+def tell_apart(label_a: str, label_b: str) -> str:
+    names = frozenset({label_a.split(":")[0], label_b.split(":")[0]})
+    return _EXPERIMENTS.get(names, f"{label_a} and {label_b} predict alike on this recording: "
+                                   "record the regime where they differ (rest, slow motion, "
+                                   "another amplitude)")

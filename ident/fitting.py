@@ -1,0 +1,226 @@
+"""Fitting effect parameters: equation-error start, then multi-step prediction error.
+
+The start is cheap and linear where it can be: with the measured state (smoothed rates and
+accelerations) the model's accelerations are computed at θ₀ and at θ₀ + δ·e_i; where the
+parameters enter linearly (friction levels, tilt, damping, drag) one least-squares solve of the
+acceleration error is the exact equation-error estimate, as the paper's friction LS (23)-(25).
+Parameters that enter nonlinearly (delays, time constants, clipping levels, a bump's place) get
+a coarse one-at-a-time grid on the prediction error first. `scipy.optimize.least_squares` then
+refines all of them on the prediction error over the horizon windows, with a batched
+finite-difference Jacobian (all perturbed models in one parallel kernel call).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numba import njit
+from scipy.optimize import least_squares
+
+from antiswing.ident.objective import Free, Objective
+from antiswing.ident.predict import STANDSTILL, Windows, applied_voltage, restart_states
+from antiswing.ident.series import Series
+from antiswing.sim import layout as ix
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.integrator import derivative
+
+GRID_POINTS = 5
+MAX_EVALUATIONS = 10
+# A fit uses at most this many horizon windows, spread evenly over what it is given: 10 s of
+# closed-loop excitation pin down three parameters far below their bounds' width, and the
+# cost of a fit then stops growing with the recording's length.
+MAX_FIT_WINDOWS = 10
+EDGE = 6  # samples at each end where smoothed accelerations are one-sided
+
+
+@dataclasses.dataclass
+class FitResult:
+    theta: np.ndarray
+    stderr: np.ndarray
+    cost: float          # Σ_c NRMSE_c² on the fitting windows
+    start_cost: float
+    evaluations: int
+    specs: tuple
+
+    def params(self, free: Free) -> dict[str, dict[str, float]]:
+        return {name: {"value": float(v), "stderr": float(s)}
+                for name, v, s in zip(free.names, self.theta, self.stderr)}
+
+
+@njit(cache=True)
+def _accelerations(states, applied, L_ddot, p, out):
+    for k in range(states.shape[0]):
+        d = derivative(states[k], applied[k, 0], applied[k, 1], L_ddot[k], p)
+        for c in range(4):
+            out[k, c] = d[ix.XD + c]
+
+
+def model_accelerations(series: Series, model: CraneModel) -> np.ndarray:
+    """(N, 4) accelerations the model gives at every measured state under the measured inputs."""
+    p = model.params()
+    at = np.arange(len(series))
+    states = restart_states(series, model, p, at)
+    _, L_ddot = series.l_rates()
+    out = np.empty((len(series), 4))
+    _accelerations(states, applied_voltage(series, p), np.ascontiguousarray(L_ddot), p, out)
+    return out
+
+
+def _equation_rows(series: Series) -> np.ndarray:
+    """(N, 4) weights of the acceleration equations: drives only while moving, no edges."""
+    weights = np.zeros((len(series), 4))
+    moving = np.abs(series.yd[:, :2]) > STANDSTILL
+    weights[:, :2] = moving
+    weights[:, 2:] = 1.0
+    weights[:EDGE] = weights[-EDGE:] = 0.0
+    spread = np.sqrt((series.ydd ** 2 * weights).sum(axis=0) / np.maximum(weights.sum(0), 1))
+    return weights / np.maximum(spread, 1e-9)
+
+
+def equation_error_step(series: Series, objective: Objective, theta: np.ndarray) -> np.ndarray:
+    """One Gauss-Newton step on the acceleration error (exact for linear parameters)."""
+    weights = _equation_rows(series)
+    base = model_accelerations(series, objective.model(theta))
+    step = 0.1 * objective.free.scale
+    columns = []
+    for i, h in enumerate(step):
+        shifted = theta.copy()
+        shifted[i] += h
+        columns.append(((model_accelerations(series, objective.model(shifted)) - base)
+                        * weights / h).ravel())
+    J = np.column_stack(columns)
+    r = ((series.ydd - base) * weights).ravel()
+    usable = np.abs(J).sum(axis=0) > 1e-9
+    theta = theta.copy()
+    if usable.any():
+        delta, *_ = np.linalg.lstsq(J[:, usable], r, rcond=None)
+        theta[usable] += delta
+    return np.clip(theta, objective.free.low, objective.free.high)
+
+
+def _grid(low: float, high: float, scale: float) -> np.ndarray:
+    """Coarse trial values spanning a parameter's plausible range around its typical size."""
+    upper = min(high, 10.0 * scale)
+    lower = max(low, -10.0 * scale)
+    if lower >= 0.0:
+        return np.unique(np.concatenate([[lower], np.geomspace(max(lower, 0.05 * scale), upper,
+                                                                 GRID_POINTS - 1)]))
+    return np.linspace(lower, upper, GRID_POINTS)
+
+
+def coarse_search(objective: Objective, theta: np.ndarray) -> np.ndarray:
+    """One-at-a-time grid on the prediction error (one batched evaluation per parameter)."""
+    free = objective.free
+    theta = theta.copy()
+    for i in range(len(theta)):
+        trials = np.repeat(theta[None], GRID_POINTS + 1, axis=0)
+        values = _grid(free.low[i], free.high[i], free.scale[i])
+        trials = trials[:len(values) + 1]
+        trials[1:, i] = values
+        sse = objective.window_sse(trials).sum(axis=1)
+        theta = trials[int(np.argmin(sse))]
+    return theta
+
+
+def _jacobian_steps(objective: Objective, theta: np.ndarray) -> np.ndarray:
+    free = objective.free
+    step = 0.02 * free.scale
+    # step inward from an upper bound; delays resolve only to the 5 ms sub-step
+    return np.where(theta + step > free.high, -step, step)
+
+
+def refine(objective: Objective, theta: np.ndarray, max_evaluations: int = MAX_EVALUATIONS
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """least_squares on the prediction error; returns θ and its Jacobian at the solution."""
+    free = objective.free
+    cache: dict = {}
+
+    def batch(x):
+        steps = _jacobian_steps(objective, x)
+        thetas = np.vstack([x, x + np.diag(steps)])
+        r = objective.residuals(thetas).reshape(len(thetas), -1)
+        cache["x"], cache["r"], cache["J"] = x.copy(), r[0], ((r[1:] - r[0]) / steps[:, None]).T
+        return cache
+
+    def fun(x):
+        if "x" not in cache or not np.array_equal(cache["x"], x):
+            batch(x)
+        return cache["r"]
+
+    def jac(x):
+        if "x" not in cache or not np.array_equal(cache["x"], x):
+            batch(x)
+        return cache["J"]
+
+    lo, hi = free.low, free.high
+    x0 = np.clip(theta, lo + 1e-12 * (hi - lo), hi - 1e-12 * (hi - lo))
+    result = least_squares(fun, x0, jac=jac, bounds=(lo, hi), x_scale=free.scale,
+                           max_nfev=max_evaluations, method="trf")
+    return result.x, jac(result.x)
+
+
+def standard_errors(objective: Objective, J: np.ndarray, cost: float) -> np.ndarray:
+    """Parameter standard errors from the Gauss-Newton covariance s²(JᵀJ)⁻¹, with s² counted
+    over independent pieces of evidence: one per window and channel, since residuals inside a
+    window are strongly correlated (they grow from the restart)."""
+    n = J.shape[1]
+    s2 = cost / max(objective.measured.shape[0] * 4 - n, 1)
+    try:
+        cov = np.linalg.pinv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        return np.full(n, np.inf)
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None))
+
+
+def polish(objective: Objective, theta: np.ndarray, J: np.ndarray
+           ) -> tuple[np.ndarray, dict[int, float]]:
+    """Scan ±30 % around parameters the Jacobian cannot see (a delay on the 5 ms sub-step
+    lattice, a breakaway level inside a stick-slip switch): there least_squares stops dead.
+    Returns θ and, for each scanned parameter, the scan's step (its resolution)."""
+    free = objective.free
+    steps = {}
+    for i in np.flatnonzero(np.abs(J).sum(axis=0) == 0.0):
+        half = 0.3 * max(abs(theta[i]), free.scale[i])
+        offsets = np.linspace(-half, half, GRID_POINTS + 1)
+        trials = np.repeat(theta[None], GRID_POINTS + 2, axis=0)
+        trials[1:, i] = np.clip(theta[i] + offsets, free.low[i], free.high[i])
+        theta = trials[int(np.argmin(objective.window_sse(trials).sum(axis=1)))]
+        steps[int(i)] = float(offsets[1] - offsets[0])
+    return theta, steps
+
+
+def fitting_windows(wins: Windows) -> Windows:
+    """At most MAX_FIT_WINDOWS of `wins`, evenly spread."""
+    if len(wins.starts) <= MAX_FIT_WINDOWS:
+        return wins
+    pick = np.unique(np.linspace(0, len(wins.starts) - 1, MAX_FIT_WINDOWS).round().astype(int))
+    return Windows(wins.starts[pick], wins.length)
+
+
+def fit(series: Series, objective: Objective, start: np.ndarray | None = None,
+        screen: float = 0.0) -> FitResult:
+    """Fit the free parameters of `objective` (on at most MAX_FIT_WINDOWS of its windows).
+
+    Without `start` the parameters begin at their starting values and get the coarse grid;
+    with it (a fit of similar data) only the equation-error step. With `screen` > 0 a fit whose
+    starts remove less than that fraction of the squared error stops there: a candidate that
+    cannot do better than that in-sample cannot be significant held-out."""
+    objective = objective.on(fitting_windows(objective.wins))
+    free = objective.free
+    theta0 = free.values() if start is None else np.asarray(start, dtype=float)
+    first = theta0 if start is not None else coarse_search(objective, theta0)
+    candidates = np.stack([theta0, first, equation_error_step(series, objective, first)])
+    costs = objective.window_sse(candidates).sum(axis=1)
+    start_cost, best = float(costs[0]), int(np.argmin(costs))
+    if screen > 0 and costs[best] > (1.0 - screen) * start_cost:
+        return FitResult(candidates[best], np.full(len(theta0), np.inf), float(costs[best]),
+                         start_cost, objective.evaluations, free.with_theta(candidates[best]))
+    theta, J = refine(objective, candidates[best])
+    theta, scanned = polish(objective, theta, J)
+    cost = float(objective.window_sse(theta[None]).sum())
+    stderr = standard_errors(objective, J, cost)
+    for i, step in scanned.items():
+        stderr[i] = step / np.sqrt(12.0)  # known only to the scan's resolution
+    return FitResult(theta, stderr, cost, start_cost, objective.evaluations,
+                     free.with_theta(theta))

@@ -1,0 +1,186 @@
+"""Where the model fails: residual correlations, residual against the states, regimes, noise floor."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy.signal import savgol_filter
+
+from antiswing.ident.fitting import model_accelerations
+from antiswing.ident.predict import STANDSTILL, Windows, predict_windows, restart_states
+from antiswing.ident.series import (CHANNELS, SMOOTH_ORDER, SMOOTH_WINDOW, Series,
+                                    from_columns)
+from antiswing.sim import layout as ix
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.model import rigid_body
+from antiswing.sim.sensors import encoder_resolutions
+
+RESOLUTION = encoder_resolutions()
+MAX_LAG = 25
+BAND_Z = 2.576  # two-sided 99 % of a normal: MATLAB resid's confidence band
+BINS = 8
+
+
+def correlation(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Normalised cross-correlation r_ab(τ) = Σ a(t) b(t−τ) / (N σ_a σ_b) at the given lags."""
+    a, b = a - a.mean(), b - b.mean()
+    norm = len(a) * a.std() * b.std()
+    out = np.empty(len(lags))
+    for i, lag in enumerate(lags):
+        if lag >= 0:
+            out[i] = np.dot(a[lag:], b[:len(b) - lag])
+        else:
+            out[i] = np.dot(a[:lag], b[-lag:])
+    return out / norm if norm > 0 else np.zeros(len(lags))
+
+
+def resid(errors: np.ndarray, inputs: np.ndarray) -> dict:
+    """MATLAB-resid-like tests on (N, 4) residuals and (N, 2) inputs, lags to ±MAX_LAG."""
+    n = len(errors)
+    band = BAND_Z / np.sqrt(n)
+    lags = np.arange(0, MAX_LAG + 1)
+    cross_lags = np.arange(-MAX_LAG, MAX_LAG + 1)
+    out = {"band_99": float(band), "lags": lags.tolist(), "cross_lags": cross_lags.tolist(),
+           "autocorrelation": {}, "cross_correlation": {}}
+    for c, name in enumerate(CHANNELS):
+        auto = correlation(errors[:, c], errors[:, c], lags)
+        out["autocorrelation"][name] = {
+            "values": auto.round(4).tolist(),
+            "outside_band": float(np.mean(np.abs(auto[1:]) > band))}
+        for j, u_name in enumerate(("u_x", "u_gamma")):
+            cross = correlation(errors[:, c], inputs[:, j], cross_lags)
+            out["cross_correlation"][f"{name}~{u_name}"] = {
+                "values": cross.round(4).tolist(),
+                "outside_band": float(np.mean(np.abs(cross) > band))}
+    return out
+
+
+@njit(cache=True)
+def _generalised(states, acc, p, out):
+    A = np.empty((4, 4))
+    b = np.empty(4)
+    for k in range(states.shape[0]):
+        rigid_body(states[k, 0:4], states[k, 5:9], states[k, ix.L], states[k, ix.LD], 0.0, p,
+                   A, b)
+        for i in range(4):
+            total = 0.0
+            for j in range(4):
+                total += A[i, j] * acc[k, j]
+            out[k, i] = total
+
+
+def equation_residuals(series: Series, model: CraneModel) -> np.ndarray:
+    """(N, 4) what the model misses at each measured state: the residual drive force in volts
+    for x and γ (force over M·Kmx, torque over J₀·Kmγ) and the residual swing accelerations."""
+    p = model.params()
+    miss = series.ydd - model_accelerations(series, model)
+    states = restart_states(series, model, p, np.arange(len(series)))
+    forces = np.empty_like(miss)
+    _generalised(states, np.ascontiguousarray(miss), p, forces)
+    out = miss.copy()
+    out[:, 0] = forces[:, 0] / (p[ix.M_TROLLEY] * p[ix.KMX])
+    out[:, 1] = forces[:, 1] / (p[ix.J0] * p[ix.KMG])
+    return out
+
+
+def binned(x: np.ndarray, y: np.ndarray, bins: int = BINS) -> dict:
+    """Mean of y in equal-count bins of x (a shape, robust to outliers at the ends)."""
+    edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
+    which = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+    centres, means = [], []
+    for i in range(len(edges) - 1):
+        sel = which == i
+        if sel.any():
+            centres.append(float(np.mean(x[sel])))
+            means.append(float(np.mean(y[sel])))
+    return {"at": centres, "mean": means}
+
+
+def against_states(series: Series, model: CraneModel) -> dict:
+    """Residual drive force against speed and position, swing residual against swing angle and
+    rate, jib residual against slew rate: a friction curve or a drag law shows as a shape."""
+    r = equation_residuals(series, model)
+    keep = slice(6, len(series) - 6)
+    r, y, yd = r[keep], series.y[keep], series.yd[keep]
+    return {
+        "x_force_v~x_dot": binned(yd[:, 0], r[:, 0]),
+        "x_force_v~x": binned(y[:, 0], r[:, 0] * np.sign(yd[:, 0])),
+        "gamma_torque_v~gamma_dot": binned(yd[:, 1], r[:, 1]),
+        "gamma_torque_v~gamma": binned(y[:, 1], r[:, 1] * np.sign(yd[:, 1])),
+        "phi_acc~phi": binned(y[:, 2], r[:, 2]),
+        "phi_acc~phi_dot": binned(yd[:, 2], r[:, 2]),
+        "theta_acc~theta": binned(y[:, 3], r[:, 3]),
+        "theta_acc~theta_dot": binned(yd[:, 3], r[:, 3]),
+    }
+
+
+def regimes(series: Series, wins: Windows, weighted_errors: np.ndarray) -> dict:
+    """Share of the squared error against share of time in each operating regime; a ratio
+    above 1 means the error concentrates there."""
+    idx = wins.samples().ravel()
+    err = (weighted_errors.reshape(-1, 4) ** 2).sum(axis=1)
+    yd = series.yd[idx]
+    y = series.y[idx]
+    sign = np.sign(series.yd[:, :2])
+    flips = np.zeros((len(series), 2), dtype=bool)
+    flips[1:] = (sign[1:] * sign[:-1]) < 0
+    near_flip = np.array([np.convolve(flips[:, a], np.ones(21), "same") > 0 for a in (0, 1)]).T
+    masks = {
+        "reversal": near_flip[idx].any(axis=1),
+        "standstill": (np.abs(yd[:, :2]) < STANDSTILL).any(axis=1),
+        "high_slew_rate": np.abs(yd[:, 1]) > np.quantile(np.abs(series.yd[:, 1]), 0.75),
+        "large_swing": np.hypot(y[:, 2], y[:, 3]) > np.quantile(
+            np.hypot(series.y[:, 2], series.y[:, 3]), 0.75),
+    }
+    total = max(err.sum(), 1e-300)
+    out = {}
+    for name, mask in masks.items():
+        time_share = float(mask.mean())
+        error_share = float(err[mask].sum() / total)
+        out[name] = {"time_share": time_share, "error_share": error_share,
+                     "concentration": error_share / time_share if time_share > 0 else None}
+    return out
+
+
+def worst_windows(series: Series, wins: Windows, window_sse: np.ndarray, count: int = 3
+                  ) -> list[dict]:
+    order = np.argsort(window_sse)[::-1][:count]
+    share = window_sse / max(window_sse.sum(), 1e-300)
+    return [{"t_start": float(series.t[wins.starts[i]]),
+             "t_end": float(series.t[wins.starts[i] + wins.length]),
+             "error_share": float(share[i])} for i in order]
+
+
+def noise_floor(series: Series, model: CraneModel, wins: Windows, spread: np.ndarray,
+                seed: int = 0) -> float:
+    """The normalised error a perfect model would still show here: the model predicts each
+    window once from the smoothed path (a noise-free stand-in for the truth) and once from that
+    path re-measured by the paper's encoders (quantisation, random phase, the reading noise
+    estimated from the data); the difference, plus the measurement error itself, is what sensor
+    noise alone costs."""
+    smooth = savgol_filter(series.y, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
+    rng = np.random.default_rng(seed)
+    q = np.array([RESOLUTION[c] for c in CHANNELS])
+    counts = np.floor(smooth / q + rng.random(4)) + rng.normal(0.0, _noise_counts(series),
+                                                               smooth.shape)
+    remeasured = counts * q
+    twins = [_with_channels(series, values) for values in (smooth, remeasured)]
+    clean, noisy = (predict_windows(twin, [model], wins)[0] for twin in twins)
+    idx = wins.samples()
+    err = (noisy - clean - (remeasured - smooth)[idx]) / spread
+    return float(np.sqrt((err ** 2).sum() / 4.0))
+
+
+def _with_channels(series: Series, y: np.ndarray) -> Series:
+    columns = {"t": series.t, "u_x": series.u[:, 0], "u_gamma": series.u[:, 1], "L": series.L}
+    columns.update({c: y[:, i] for i, c in enumerate(CHANNELS)})
+    return from_columns(columns, series.config, source="noise twin")
+
+
+def _noise_counts(series: Series) -> float:
+    """Reading noise beyond quantisation, in counts: the jitter about the smoothed path of the
+    smoothest channel (drives jerk with the controller's reaction; a free swing does not)."""
+    q = np.array([RESOLUTION[c] for c in CHANNELS])
+    smooth = savgol_filter(series.y, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
+    rough = float(np.min(np.std(series.y - smooth, axis=0) / q))
+    return float(np.sqrt(max(rough ** 2 - 1.0 / 12.0, 0.0)))

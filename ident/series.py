@@ -1,0 +1,121 @@
+"""Measured data as the workbench needs it: validated channels, inputs, rates, gaps."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from antiswing.errors import IdentificationError
+from antiswing.sim.params import CraneConfig
+
+CHANNELS = ("x", "gamma", "phi", "theta")
+INPUTS = ("u_x", "u_gamma")
+REQUIRED = ("t",) + CHANNELS + INPUTS
+# Savitzky-Golay differentiation: 11 samples (0.1 s at 100 Hz) of a cubic pass the swing
+# (0.5 Hz) and the reference (<= 0.33 Hz) untouched while averaging quantisation steps away.
+SMOOTH_WINDOW = 11
+SMOOTH_ORDER = 3
+JITTER = 0.25      # a sample interval more than 25 % off the median is a gap, not jitter
+MIN_SECONDS = 4.0  # two swing periods: less cannot separate swing from drive effects
+
+
+@dataclasses.dataclass(frozen=True)
+class Series:
+    """One recording on a (nearly) uniform grid; y are x, γ, φ, θ as measured, u the commands."""
+
+    t: np.ndarray            # (N,)
+    y: np.ndarray            # (N, 4)
+    u: np.ndarray            # (N, 2), held from each sample to the next
+    L: np.ndarray            # (N,) cable length (nominal when the recording has no L column)
+    config: CraneConfig
+    dt: float
+    gap_after: np.ndarray    # (N,) bool: the interval k -> k+1 is a gap
+    yd: np.ndarray           # (N, 4) smoothed rates of the measured channels
+    ydd: np.ndarray          # (N, 4) smoothed accelerations
+    extra: dict = dataclasses.field(default_factory=dict)  # other columns (x_ref, ...)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def l_rates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cable length rate and acceleration (zero without hoisting)."""
+        if np.ptp(self.L) == 0.0:
+            zeros = np.zeros(len(self))
+            return zeros, zeros
+        return (savgol_filter(self.L, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=1, delta=self.dt),
+                savgol_filter(self.L, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, delta=self.dt))
+
+    def slice(self, start: int, stop: int) -> "Series":
+        """Samples start..stop-1 as a series of their own."""
+        cut = {k: v[start:stop] for k, v in self.extra.items()}
+        arrays = {name: getattr(self, name)[start:stop]
+                  for name in ("t", "y", "u", "L", "gap_after", "yd", "ydd")}
+        return dataclasses.replace(self, extra=cut, **arrays)
+
+
+def _column(columns: dict, name: str) -> np.ndarray:
+    return np.asarray(columns[name], dtype=float)
+
+
+def from_columns(columns: dict, config: CraneConfig | None, source: str = "recording",
+                 min_seconds: float = MIN_SECONDS) -> Series:
+    """Validate recording columns (CONTRACTS §2) into a Series; every problem is named."""
+    missing = [name for name in REQUIRED if name not in columns]
+    if missing:
+        raise IdentificationError(f"{source}: missing column(s) {', '.join(missing)} "
+                                  f"(needs {','.join(REQUIRED)})")
+    if config is None:
+        raise IdentificationError(f"{source}: no crane parameters (no sidecar JSON and no "
+                                  f"--config)")
+    t = _column(columns, "t")
+    names = CHANNELS + INPUTS + (("L",) if "L" in columns else ())
+    data = {name: _column(columns, name) for name in names}
+    for name, values in [("t", t), *data.items()]:
+        if values.shape != t.shape:
+            raise IdentificationError(f"{source}: column {name} has {values.size} rows, t has "
+                                      f"{t.size}")
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise IdentificationError(f"{source}: column {name} is not a finite number in "
+                                      f"{bad.size} row(s), first at data row {bad[0] + 1}")
+    steps = np.diff(t)
+    back = np.flatnonzero(steps <= 0)
+    if back.size:
+        raise IdentificationError(f"{source}: t does not increase at data row {back[0] + 2} "
+                                  f"(t = {t[back[0]]:.6g} then {t[back[0] + 1]:.6g})")
+    if t.size < 2 or t[-1] - t[0] < min_seconds:
+        seconds = t[-1] - t[0] if t.size >= 2 else 0.0
+        raise IdentificationError(f"{source}: {seconds:.2f} s of data is too short to fit; "
+                                  f"needs at least {min_seconds:g} s")
+    dt = float(np.median(steps))
+    gap_after = np.append(np.abs(steps - dt) > JITTER * dt, False)
+    L = data.pop("L", np.full(t.shape, config.crane.cable_length_m))
+    extra = {k: np.asarray(v, dtype=float) for k, v in columns.items()
+             if k not in REQUIRED and k != "L" and _numeric(v)}
+    y = np.stack([data[c] for c in CHANNELS], axis=1)
+    yd = savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=1, delta=dt, axis=0)
+    ydd = savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, delta=dt, axis=0)
+    return Series(t=t, y=y, u=np.stack([data[c] for c in INPUTS], axis=1), L=L, config=config,
+                  dt=dt, gap_after=gap_after, yd=yd, ydd=ydd, extra=extra)
+
+
+def _numeric(values) -> bool:
+    try:
+        np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def load(path, config: CraneConfig | None = None) -> Series:
+    """Read a recording (CSV + sidecar) into a validated Series; `config` overrides the sidecar."""
+    from antiswing.sim.recording import read_recording  # the recording format's one reader
+
+    recording = read_recording(path)
+    return from_columns(recording.data, config or recording.config, source=str(path))

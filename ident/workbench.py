@@ -1,0 +1,151 @@
+"""The workbench's operations as plain-dict documents (CONTRACTS §3), for the CLI and the daemon."""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from antiswing.ident import diagnose as dg
+from antiswing.ident import residuals
+from antiswing.ident.fitting import fit
+from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
+from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
+                                     windows)
+from antiswing.ident.series import Series
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.effects import EffectSpec, parse_effects
+
+Progress = Callable[[str], None] | None
+
+
+def model_specs(text: str | None) -> list[EffectSpec]:
+    """The effects of a `--model LIST`, at their fit starting values (they are fitted)."""
+    return parse_effects(text, use="start")
+
+
+def fitted_model(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
+                 progress: Progress = None) -> tuple[CraneModel, dict]:
+    """The config's model plus `specs` fitted on the whole recording; and their params."""
+    base = CraneModel.from_config(series.config)
+    if not specs:
+        return base, {}
+    if progress:
+        progress(f"fitting {', '.join(s.label for s in specs)}")
+    wins = windows(series, horizon_s)
+    result = fit(series, Objective(series, base, Free(tuple(specs)), wins,
+                                   channel_spread(series, wins)))
+    return base.with_effects(result.specs), result.params(Free(tuple(specs)))
+
+
+def _prediction_summary(series: Series, model: CraneModel, horizon_s: float) -> dict:
+    wins = windows(series, horizon_s)
+    spread = channel_spread(series, wins)
+    sse, pred = dg.base_scores(series, model, wins, spread)
+    measured = series.y[wins.samples()]
+    err = pred - measured
+    flat_y, flat_err = measured.reshape(-1, 4), err.reshape(-1, 4)
+    free = free_run(series, model)
+    return {
+        "fit_percent": channel_dict(fit_percent(flat_y, flat_y + flat_err)),
+        "rms": channel_dict(np.sqrt((flat_err ** 2).mean(axis=0))),
+        "normalised_error": normalised_error(sse.sum()),
+        "windows": int(len(wins.starts)),
+        "error_over_time": {"t_start": series.t[wins.starts].round(4).tolist(),
+                            "normalised_error": np.sqrt(sse / 4.0 * len(sse)).round(6).tolist()},
+        "error_vs_horizon": {
+            "t_s": (series.dt * np.arange(1, wins.length + 1)).round(4).tolist(),
+            "rms": {c: np.sqrt((err[:, :, i] ** 2).mean(axis=0)).round(8).tolist()
+                    for i, c in enumerate(("x", "gamma", "phi", "theta"))}},
+        "free_run": {"fit_percent": channel_dict(fit_percent(series.y, free)),
+                     "rms": channel_dict(np.sqrt(((free - series.y) ** 2).mean(axis=0)))},
+    }, (wins, spread, sse, pred)
+
+
+def compare(series: Series, specs: Sequence[EffectSpec] = (),
+            horizon_s: float = DEFAULT_HORIZON_S, progress: Progress = None) -> dict:
+    """`model compare`: prediction over the horizon and free run, per channel."""
+    model, params = fitted_model(series, specs, horizon_s, progress)
+    summary, _ = _prediction_summary(series, model, horizon_s)
+    return {"model": model.labels, "horizon_s": horizon_s, **summary,
+            **({"params": params} if params else {})}
+
+
+def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
+             horizon_s: float = DEFAULT_HORIZON_S, progress: Progress = None) -> dict:
+    """`model diagnose`: compare, where it fails, and the candidate effects ranked."""
+    model, params = fitted_model(series, specs, horizon_s, progress)
+    summary, (wins, spread, sse, pred) = _prediction_summary(series, model, horizon_s)
+    weighted = (pred - series.y[wins.samples()]) / spread
+    ranked, _ = dg.rank(series, model, wins, progress)
+    docs = [dg.candidate_document(item, series, wins) for item in ranked]
+    floor = residuals.noise_floor(series, model, wins, spread)
+    return {
+        "model": model.labels, "horizon_s": horizon_s, **summary,
+        **({"params": params} if params else {}),
+        "candidates": docs,
+        "missing": [d["effect"] if d["axis"] is None else f"{d['effect']}:{d['axis']}"
+                    for d in docs if d["significant"]],
+        "noise_floor": floor,
+        "verdict": _verdict(docs, summary["normalised_error"], floor),
+        "residuals": {
+            "resid": residuals.resid(weighted.reshape(-1, 4),
+                                     series.u[wins.samples().ravel()]),
+            "against_states": residuals.against_states(series, model),
+            "regimes": residuals.regimes(series, wins, weighted),
+            "worst_windows": residuals.worst_windows(series, wins, sse),
+        },
+        "criterion": (f"significant when the held-out normalised error falls by at least "
+                      f"{100 * dg.MIN_REDUCTION:.0f} % and the per-window gain has a paired t "
+                      f"of at least {dg.MIN_T:g} (2-fold cross-validation over interleaved "
+                      f"{horizon_s:g} s windows)"),
+    }
+
+
+def _verdict(docs: list[dict], error: float, floor: float) -> str:
+    significant = [d for d in docs if d["significant"]]
+    level = f"{error / floor:.1f}× the sensor-noise floor ({floor:.4f})"
+    if not significant:
+        return (f"no effect is significant: the model predicts to {level}; what remains is "
+                f"the sensor noise and the restart error it causes")
+    top = significant[0]
+    name = top["effect"] + (f":{top['axis']}" if top["axis"] else "")
+    text = (f"missing: {name} removes {100 * top['error_reduction']:.0f} % of the error on "
+            f"held-out data ({top['evidence']})")
+    if top.get("lookalikes"):
+        text += f"; it predicts as well as {', '.join(top['lookalikes'])}: {top['tell_apart'][0]}"
+    return text + f"; the model's error is {level}"
+
+
+def fit_document(series: Series, specs: Sequence[EffectSpec],
+                 horizon_s: float = DEFAULT_HORIZON_S, progress: Progress = None) -> dict:
+    """`model fit`: parameters with standard errors, the new fit, and the error ladder."""
+    model, params = fitted_model(series, specs, horizon_s, progress)
+    summary, _ = _prediction_summary(series, model, horizon_s)
+    return {"model": model.labels, "horizon_s": horizon_s, "params": params,
+            "fit_percent": summary["fit_percent"], "rms": summary["rms"],
+            "normalised_error": summary["normalised_error"],
+            "ladder": ladder(series, specs, horizon_s, progress)}
+
+
+def ladder(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
+           progress: Progress = None) -> list[dict]:
+    """Base → +effect → +effect …: held-out fit percent and error at each step (each step's
+    effects fitted on one fold of windows and scored on the other)."""
+    base = CraneModel.from_config(series.config)
+    wins = windows(series, horizon_s)
+    spread = channel_spread(series, wins)
+    measured = series.y[wins.samples()].reshape(-1, 4)
+    base_sse, base_pred = dg.base_scores(series, base, wins, spread)
+    steps = [{"model": base.labels, "fit_percent": channel_dict(
+        fit_percent(measured, base_pred.reshape(-1, 4))),
+        "normalised_error": normalised_error(base_sse.sum())}]
+    for k in range(1, len(specs) + 1):
+        if progress:
+            progress(f"ladder step {k}/{len(specs)}")
+        scored = dg.cross_validate(series, base, tuple(specs[:k]), wins, spread)
+        steps.append({"model": base.labels + [s.label for s in specs[:k]],
+                      "fit_percent": channel_dict(
+                          fit_percent(measured, scored.predictions.reshape(-1, 4))),
+                      "normalised_error": normalised_error(scored.held_out_sse.sum())})
+    return steps
