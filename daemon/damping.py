@@ -83,7 +83,7 @@ def companion_roots(ascending: np.ndarray) -> np.ndarray:
 
 def dominant(roots: np.ndarray, imag_tol: float = 1e-6):
     """(dominant root, its damping ratio, stable) for a batch of root sets (…, n)."""
-    complex_ = np.abs(roots.imag) > imag_tol
+    complex_ = roots.imag > imag_tol   # upper half-plane: one root of each conjugate pair
     real = np.where(complex_ & np.isfinite(roots), roots.real, -np.inf)
     pick = np.argmax(real, axis=-1)
     root = np.take_along_axis(roots, pick[..., None], -1)[..., 0]

@@ -58,7 +58,16 @@ class FrictionCompensator:
         return shift + level * math.tanh(self.slope * command)
 
     def dead_zone_volts(self) -> float:
-        """Largest |V| for which the compensated command stays below breakaway at rest: the
-        residual error band this compensation leaves: V·(1 + fs·A) < fs near V = 0."""
-        level = 0.5 * (self.s_pos + self.s_neg)
-        return level / (1.0 + level * self.slope)
+        """Largest |V| for which the compensated command u = V + Ff(0, V) stays inside the
+        breakaway levels [−s⁻, s⁺] at rest: the residual error band this compensation leaves."""
+        def outside(v: float) -> bool:
+            u = v + self.volts(0.0, v)
+            return u > self.s_pos or u < -self.s_neg
+        edges = []
+        for sign in (1.0, -1.0):
+            lo, hi = 0.0, self.s_pos + self.s_neg + 1.0
+            for _ in range(60):   # bisection: u(V) is monotonic in V
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if outside(sign * mid) else (mid, hi)
+            edges.append(hi)
+        return max(edges)
