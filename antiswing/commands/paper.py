@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from antiswing.errors import InputError
 
 PAPER_POINTS = {"config1": (-90.0, 0.1, 0.45), "config2": (0.33, 0.31, 0.3)}
 MAP_GRIDS = {"config1": ("delay", (-300.0, 0.0), (0.01, 0.3)),
@@ -122,10 +121,11 @@ def maneuver_results(out: Path, config, tuned_params: dict, progress) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from antiswing.cli import UsageError
     from antiswing.sim.params import paper_config
 
     if args.grid < 5 or args.grid > 1000:
-        raise InputError(f"--grid must be between 5 and 1000, got {args.grid}")
+        raise UsageError(f"--grid must be between 5 and 1000, got {args.grid}")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     progress = _Progress()
