@@ -19,6 +19,8 @@ COMMANDS = (
     "antiswing.commands.simulate",
     "antiswing.commands.demo",
     "antiswing.commands.daemon",
+    "antiswing.commands.console",
+    "antiswing.commands.up",
     "antiswing.commands.paper",
 )
 
