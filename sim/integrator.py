@@ -99,9 +99,6 @@ def _assemble(s, vx, vg, L_ddot, p, A, rhs):
         vg = s[ix.VG_APPLIED]
     rhs[0] += _scale(p, 0) * vx
     rhs[1] += _scale(p, 1) * vg
-    # rail tilt: the trolley feels a constant gravity component along -x of the jib
-    if p[ix.RAIL_TILT] != 0.0:
-        rhs[0] -= p[ix.M_TROLLEY] * p[ix.GRAV] * math.sin(p[ix.RAIL_TILT])
     inertia = p[ix.M_LOAD] * s[ix.L] * s[ix.L]
     phid, thetad = s[ix.PHID], s[ix.THETAD]
     rhs[2] -= inertia * (p[ix.SWING_DAMP_PHI] * phid + p[ix.SWING_DRAG_PHI] * abs(phid) * phid)

@@ -57,10 +57,15 @@ def rigid_body(q, qd, L, L_dot, L_ddot, p, A, b):
     Pt_dd = L_ddot * st + 2.0 * L_dot * ct * thetad - L * st * thetad * thetad
     Pz_dd = (-L_ddot * cp * ct + 2.0 * L_dot * (sp * ct * phid + cp * st * thetad)
              + L * (cp * ct * w2 - 2.0 * sp * st * phid * thetad))
-    # a₀ = P̈₀ + 2ω×Ṗ + ω×(ω×P), plus gravity moved to the left-hand side (+g e_z).
-    ar = Pr_dd - 2.0 * gd * Pt_d - gd * gd * Pr
+    # Gravity in the jib frame: straight down, unless the jib is tilted (the rail_tilt effect),
+    # which gives every body a component g·sin(tilt) toward −x of the jib.
+    g_along, g_down = 0.0, g
+    if p[ix.RAIL_TILT] != 0.0:
+        g_along, g_down = g * math.sin(p[ix.RAIL_TILT]), g * math.cos(p[ix.RAIL_TILT])
+    # a₀ = P̈₀ + 2ω×Ṗ + ω×(ω×P), with gravity moved to the left-hand side (− g_vec).
+    ar = Pr_dd - 2.0 * gd * Pt_d - gd * gd * Pr + g_along
     at = Pt_dd + 2.0 * gd * Pr_d - gd * gd * Pt
-    az = Pz_dd + g
+    az = Pz_dd + g_down
 
     # Columns of J = ∂p/∂q in the jib frame (∂p/∂γ = e_z × P).
     Jg_r, Jg_t = -Pt, Pr
@@ -82,7 +87,7 @@ def rigid_body(q, qd, L, L_dot, L_ddot, p, A, b):
             A[i, j] = A[j, i]
 
     # Trolley: r = (x, 0, 0), r̈ with q̈ = 0 is (−xγ̇², 2ẋγ̇, 0).
-    b[0] = -m * ar - M * (-x * gd * gd)
+    b[0] = -m * ar - M * (-x * gd * gd + g_along)
     b[1] = -m * (Jg_r * ar + Jg_t * at) - M * x * (2.0 * xd * gd)
     b[2] = -m * (Jp_r * ar + Jp_z * az)
     b[3] = -m * (Jt_r * ar + Jt_t * at + Jt_z * az)
@@ -102,7 +107,9 @@ def energy(s, p):
     vr, vt, vz = Pr_d - gd * Pt, Pt_d + gd * Pr, Pz_d
     kinetic = 0.5 * (M * (xd * xd + x * x * gd * gd) + J0 * gd * gd
                      + m * (vr * vr + vt * vt + vz * vz))
-    return kinetic + m * g * Pz
+    tilt = p[ix.RAIL_TILT]  # potential of gravity in the (possibly tilted) jib frame
+    potential = m * g * (math.sin(tilt) * Pr + math.cos(tilt) * Pz) + M * g * math.sin(tilt) * x
+    return kinetic + potential
 
 
 @njit(cache=True, inline="always")

@@ -7,8 +7,9 @@ from antiswing.sim.effects.base import Effect, Param
 class RailTilt(Effect):
     name = "rail_tilt"
     axes = ("x",)
-    physics = ("the jib is tilted by a small angle α: the trolley feels a constant force "
-               "−M g sin α along the rail whatever its speed")
+    physics = ("the jib is tilted by a small angle α: trolley and load feel a constant "
+               "gravity component along the rail whatever the speed, and the load's rest "
+               "angle relative to the trolley shifts by α")
     params = (
         Param("tilt_rad", "rad", -0.2, 0.2, 0.0, 0.03, "tilt, positive when the tip is lower"),
     )

@@ -115,3 +115,32 @@ def test_effect_parameters_are_range_checked():
         make_spec(get("motor_lag"), "x", {"tau": 0.1})
     with pytest.raises(ConfigError, match="outside"):
         make_spec(get("motor_lag"), "x", {"tau_s": math.nan})
+
+
+def tilted_model(tilt, extra=""):
+    specs = (make_spec(get("rail_tilt"), "x", {"tilt_rad": tilt}),) + tuple(parse_effects(extra))
+    return CraneModel(CONFIG, specs)
+
+
+def test_rail_tilt_a_free_trolley_slides_like_a_block_on_an_incline():
+    """Frictionless trolley and load on a jib whose tip is lower by α: the pair slides outward at
+    g·sin α and the load stays square to the rail (the incline's classic result)."""
+    tilt = 0.02
+    p = ix.frictionless(tilted_model(tilt).params())
+    states = simulate(p, ix.initial_state(0.9, x=0.3), as_inputs(np.zeros(150), 0.0))
+    t = 1.5
+    assert states[-1, ix.X] - 0.3 == pytest.approx(0.5 * 9.81 * math.sin(tilt) * t * t, rel=1e-6)
+    assert np.abs(states[:, ix.PHI]).max() < 1e-9
+
+
+def test_rail_tilt_a_held_trolley_lets_the_load_hang_plumb():
+    """With the trolley stuck, the load settles hanging vertically: toward +x of a lowered tip,
+    which is φ = −α in the trolley's frame."""
+    tilt = 0.02
+    model = tilted_model(tilt, "swing_damping:phi")
+    p = model.params()
+    p[ix.FRIC_X + ix.F_SP] = p[ix.FRIC_X + ix.F_SN] = 50.0  # hold the trolley
+    p[ix.SWING_DAMP_PHI] = 2.0
+    states = simulate(p, ix.initial_state(0.9, x=0.3), as_inputs(np.zeros(1500), 0.0))
+    assert states[-1, ix.X] == 0.3
+    assert states[-1, ix.PHI] == pytest.approx(-tilt, abs=1e-6)
