@@ -15,11 +15,13 @@ Tuning (the paper's future work): the membership peaks a, b and multipliers of t
 factors are chosen by Nelder-Mead to minimise a stated cost over a set of transfers and initial
 swings, summed per run:
 
-    J = ∫ (φ′²/a_s + φ²)/φmax² dτ  +  ∫ ((x − Z)/Z)² dτ
+    J = ∫ (φ′²/a_s + φ²)/φmax² dτ  +  τ_settle
 
-the first term is the swing energy (normalised by that of a φmax swing), the second the squared
-distance still to go (its integral is the time the load is, in effect, not yet there: a smooth
-stand-in for the transfer time; for initial-swing runs without transfer it is zero).
+the swing energy (normalised by that of a φmax swing, integrated over six periods) plus the
+transfer time: the normalised time after which the swing amplitude stays below 0.5° and the
+trolley within 1 % of its target (settling_times). Both are in units of a swing period. An
+earlier cost with a smooth position-error integral in place of τ_settle rewarded a smaller swing
+during the transfer bought with a slower decay afterwards: the transfer time must be explicit.
 """
 
 from __future__ import annotations
@@ -97,17 +99,31 @@ def tuning_scenarios() -> list[ll.Scenario]:
     return runs
 
 
+SETTLE_SWING = math.radians(0.5)   # the load is "at rest" below this swing amplitude
+SETTLE_POSITION = 0.01             # and the trolley within 1 % of the distance
+
+
+def settling_times(states: np.ndarray, scenarios) -> np.ndarray:
+    """Normalised time after which each run stays settled: swing amplitude √(φ² + φ′²/a) below
+    0.5° and position within 1 % of the target (the end of the run if it never settles)."""
+    amplitude = np.sqrt(states[:, :, 2] ** 2 + states[:, :, 3] ** 2 / A_SWING)
+    out = np.empty(len(scenarios))
+    for r, sc in enumerate(scenarios):
+        unsettled = amplitude[r] > SETTLE_SWING
+        if sc.distance:
+            unsettled |= np.abs(states[r, :, 0] - sc.distance) > SETTLE_POSITION * abs(sc.distance)
+        late = np.nonzero(unsettled)[0]
+        out[r] = (late[-1] + 1 if len(late) else 0) * ll.STEP
+    return out
+
+
 def cost(law: FuzzyLaw, scenarios=None, v_limit: float = math.inf) -> float:
     """J of the module docstring, summed over the scenarios."""
     scenarios = tuning_scenarios() if scenarios is None else scenarios
     _, states, _, _ = ll.simulate(ll.Law(ll.LAW_FUZZY, fuzzy=law), scenarios, v_limit=v_limit)
     phi, rate = states[:, :, 2], states[:, :, 3]
     swing = np.sum(rate ** 2 / A_SWING + phi ** 2, axis=1) * ll.STEP / PHI_MAX ** 2
-    total = float(np.sum(swing))
-    for r, sc in enumerate(scenarios):
-        if sc.distance:
-            total += float(np.sum(((states[r, :, 0] - sc.distance) / sc.distance) ** 2) * ll.STEP)
-    return total
+    return float(np.sum(swing) + np.sum(settling_times(states, scenarios)))
 
 
 def _law_from(z, rules) -> FuzzyLaw | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -80,7 +81,8 @@ def damping_results(out: Path, grid: int, progress) -> dict:
 def fuzzy_results(out: Path, v_limit: float, progress) -> tuple[list, dict]:
     from antiswing.commands.paper_figures import rule_table_figure, tuning_figure
     from antiswing.daemon import linear_loop as ll
-    from antiswing.daemon.fuzzy_design import fuzzy_law, generate_rules, tune
+    from antiswing.daemon.fuzzy_design import fuzzy_law, generate_rules, settling_times, \
+        tune, tuning_scenarios
 
     progress("fuzzy rules: mapping the delay controller (Wang-Mendel, eq. 38)")
     table = generate_rules()
@@ -94,10 +96,19 @@ def fuzzy_results(out: Path, v_limit: float, progress) -> tuple[list, dict]:
                                         v_limit=v_limit)
         curves[label] = (tau, states[0, :, 2])
     tuning_figure(curves, out / "fuzzy_tuning.png")
-    tuning = {"cost": "sum over runs of the integral of (phi'^2/a + phi^2)/phi_max^2 plus "
-                      "((x - Z)/Z)^2 over 6 swing periods (normalised time)",
+    scenarios = tuning_scenarios()
+    settle = {}
+    for label, law in (("mapped", fuzzy_law(table.labels)), ("tuned", tuned)):
+        _, states, _, _ = ll.simulate(ll.Law(ll.LAW_FUZZY, fuzzy=law), scenarios,
+                                      v_limit=v_limit)
+        settle[label] = settling_times(states, scenarios).tolist()
+    tuning = {"cost": "sum over runs of the swing energy, integral of (phi'^2/a + phi^2)/phi_max^2 "
+                      "over 6 swing periods, plus the settling time in swing periods (swing "
+                      "amplitude below 0.5 deg, trolley within 1 % of its target); linear model",
+              "runs": [dataclasses.asdict(sc) for sc in scenarios],
               "cost_before": before, "cost_after": after,
               "improvement_percent": 100.0 * (1.0 - after / before),
+              "settling_periods": settle,
               "params": {k: float(v) for k, v in tuned.params().items()}}
     return table, tuning
 

@@ -87,3 +87,9 @@ def test_tuning_lowers_the_stated_cost():
     assert after < before
     assert fd.cost(tuned) == pytest.approx(after, rel=1e-9)
     assert 0 < tuned.a < tuned.b < 1
+
+
+def test_settling_time_of_an_undamped_swing_is_the_whole_run_and_of_rest_zero():
+    runs = [ll.Scenario(0.0, math.radians(2.0)), ll.Scenario(0.0, 0.0)]
+    _, states, _, _ = ll.simulate(ll.Law(ll.LAW_NONE), runs, duration=3.0)
+    np.testing.assert_allclose(fd.settling_times(states, runs), [3.0, 0.0], atol=ll.STEP)
