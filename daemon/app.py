@@ -12,6 +12,7 @@ import asyncio
 import contextlib
 import ipaddress
 import json
+import socket
 from typing import Any
 
 from fastapi import Depends, FastAPI, Header, Request, WebSocket, WebSocketDisconnect
@@ -207,6 +208,7 @@ def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
             await ws.close(code=1008, reason=str(exc)[:120])
             return
         await ws.accept()
+        _small_send_buffers(ws)
         sender = asyncio.create_task(_send_frames(ws, sub))
         try:
             while True:
@@ -218,6 +220,27 @@ def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await sender
+
+
+SEND_BUFFER_BYTES = 16384
+
+
+def _small_send_buffers(ws: WebSocket) -> None:
+    """Keep a stalled client's backlog in its bounded frame queue, not in socket buffers.
+
+    Linux grows a loopback socket's send buffer to megabytes, minutes of telemetry: a client
+    that stalls would get stale frames, and never a drop count. ASGI does not expose the
+    transport, so it is reached through uvicorn's protocol object when it is there; without it
+    the daemon still works, only with the kernel's (larger) buffering.
+    """
+    protocol = getattr(getattr(ws, "_receive", None), "__self__", None)
+    transport = getattr(protocol, "transport", None)
+    if transport is None:
+        return
+    transport.set_write_buffer_limits(high=SEND_BUFFER_BYTES)
+    sock = transport.get_extra_info("socket")
+    if sock is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
 
 
 async def _send_frames(ws: WebSocket, sub) -> None:

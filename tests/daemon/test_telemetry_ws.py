@@ -1,0 +1,106 @@
+"""Telemetry over a real uvicorn on 127.0.0.1 with real WebSocket clients, in real time."""
+
+import asyncio
+import base64
+import json
+import os
+import socket
+import time
+
+import msgpack
+import pytest
+import websockets
+
+from antiswing.daemon.loop import RealClock
+from antiswing.daemon.server import BackgroundServer
+from daemon_harness import TOKEN, make_service
+
+pytestmark = pytest.mark.integration
+
+
+async def collect(url, seconds, decode=json.loads):
+    got = []
+    async with websockets.connect(url) as ws:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            got.append(decode(await asyncio.wait_for(ws.recv(), 2)))
+    return got
+
+
+def stall(host, port, path):
+    """A WebSocket client that completes the handshake and then never reads (tiny buffer)."""
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect((host, port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall((f"GET {path} HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
+                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                  "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+    assert b" 101 " in sock.recv(1024)
+    return sock
+
+
+def rate_and_gaps(frames):
+    seqs = [f["seq"] for f in frames if "seq" in f]
+    gaps = sum(b - a - 1 for a, b in zip(seqs, seqs[1:]))
+    return seqs, gaps
+
+
+def test_full_rate_and_lower_rate_clients_with_a_stalled_one(tmp_path):
+    service = make_service(tmp_path, clock=RealClock())
+    with BackgroundServer(service, TOKEN) as server:
+        ws_url = server.url.replace("http", "ws") + "/api/telemetry"
+
+        async def clients():
+            alone = await collect(ws_url, 1.5)
+            stalled = [stall(server.host, server.port, "/api/telemetry?queue=20")
+                       for _ in range(3)]
+            together = await asyncio.gather(
+                collect(ws_url, 1.5), collect(ws_url, 1.5),
+                collect(ws_url + "?rate=10&format=msgpack", 1.5, msgpack.unpackb))
+            status = json.loads(await asyncio.to_thread(lambda: __import__("httpx").get(
+                server.url + "/api/status").text))
+            for sock in stalled:
+                sock.close()
+            return alone, together, status
+
+        alone, (a, b, tenth), status = asyncio.run(clients())
+
+    for got in (alone, a, b):
+        seqs, gaps = rate_and_gaps(got)
+        assert gaps == 0                       # every tick, in order
+        assert 120 <= len(seqs) <= 165         # 1.5 s at 100 Hz, with slack for a shared machine
+    seqs, gaps = rate_and_gaps(tenth)
+    assert all((s2 - s1) == 10 for s1, s2 in zip(seqs, seqs[1:])) and 11 <= len(seqs) <= 17
+    assert status["telemetry"]["clients"] == 3     # the stalled ones, still subscribed
+
+
+@pytest.mark.slow
+def test_stalled_client_drops_its_oldest_frames_while_another_keeps_full_rate(tmp_path):
+    service = make_service(tmp_path, clock=RealClock())
+    with BackgroundServer(service, TOKEN) as server:
+        ws_url = server.url.replace("http", "ws") + "/api/telemetry"
+        sock = stall(server.host, server.port, "/api/telemetry?queue=20")
+
+        async def watch():
+            got, start = [], time.monotonic()
+            async with websockets.connect(ws_url) as ws:
+                while not service.telemetry.describe()["dropped"]:
+                    got.append(json.loads(await asyncio.wait_for(ws.recv(), 2)))
+                    assert time.monotonic() - start < 25, "the stalled client never dropped"
+                for _ in range(100):
+                    got.append(json.loads(await asyncio.wait_for(ws.recv(), 2)))
+            return got, time.monotonic() - start
+
+        got, elapsed = asyncio.run(watch())
+        sock.setblocking(False)
+        received = b""
+        try:
+            while True:
+                received += sock.recv(1 << 20)
+        except BlockingIOError:
+            pass
+        sock.close()
+    seqs, gaps = rate_and_gaps(got)
+    assert gaps == 0 and len(seqs) >= 0.8 * 100 * elapsed
+    assert service.telemetry.frames > len(seqs)
