@@ -45,7 +45,7 @@ def rule_table_figure(table, path: Path) -> Path:
     cells = [[f"{LABELS[k]} ({table.degree[i, j]:.2f})" for j, k in enumerate(row)]
              for i, row in enumerate(table.labels)]
     tab = ax.table(cellText=cells, rowLabels=[f"φ {lab}" for lab in LABELS],
-                   colLabels=[f"φ̇ {lab}" for lab in LABELS], loc="center", cellLoc="center")
+                   colLabels=[f"φ' {lab}" for lab in LABELS], loc="center", cellLoc="center")
     tab.auto_set_font_size(False)
     tab.set_fontsize(7)
     tab.scale(1.0, 1.3)
@@ -53,7 +53,7 @@ def rule_table_figure(table, path: Path) -> Path:
     for (i, j), cell in tab.get_celld().items():
         if i > 0 and j >= 0:
             cell.set_facecolor(colors((table.labels[i - 1, j]) / 6.0 * 0.8 + 0.1))
-    ax.set_title("Generated fuzzy rules (rows φ, columns φ̇; label and degree)", fontsize=9)
+    ax.set_title("Generated fuzzy rules (rows φ, columns φ' = dφ/dτ; label and degree)", fontsize=9)
     return _save(fig, path)
 
 
