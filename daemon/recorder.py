@@ -81,8 +81,7 @@ class Recorder:
     """At most one recording at a time; every method is cheap enough to call from the tick."""
 
     def __init__(self, data_dir: str | Path, drain_s: float = 0.1) -> None:
-        self.data_dir = Path(data_dir)
-        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.data_dir = Path(data_dir)   # created by the first recording, not before
         self.drain_s = drain_s
         self._run: _Run | None = None
         self._finished: list[_Run] = []
@@ -96,6 +95,11 @@ class Recorder:
     def start(self, name: str | None, config: CraneConfig, meta: Mapping[str, Any]) -> str:
         """Open NAME.csv (a timestamped name when None); a running recording is closed first."""
         self.stop()
+        try:
+            self.data_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RecordingError(f"cannot create the data folder {self.data_dir}: "
+                                 f"{exc.strerror}") from exc
         name = check_name(name) if name else self._fresh_name(meta.get("kind", "run"))
         path = self.data_dir / f"{name}.csv"
         if self._taken(name):

@@ -6,6 +6,7 @@ a thread of the calling process (integration tests, the benchmark) on a free loo
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import os
 import socket
@@ -49,7 +50,9 @@ def build(service: CraneService, token: str):
 
     @contextlib.asynccontextmanager
     async def lifespan(app):
-        import asyncio
+        # Building the OpenAPI document holds the GIL in pydantic-core for ~0.1 s: done now,
+        # before the loop ticks, not on the first GET /openapi.json in the middle of a run.
+        app.openapi()
         service.telemetry.bind(asyncio.get_running_loop())
         control.start()
         try:
