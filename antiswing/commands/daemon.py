@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 
 from antiswing.cli import UsageError
@@ -48,6 +49,10 @@ def _driver_options(args) -> dict:
     return {"device": args.device}
 
 
+def _exit_quietly(signum, frame) -> None:
+    raise SystemExit(0)
+
+
 def run(args) -> int:
     import uvicorn
 
@@ -68,6 +73,10 @@ def run(args) -> int:
     print(f"antiswing daemon on {args.driver} crane: {url}  (API docs: {url}/docs)", flush=True)
     print(f"token: {token}  ({'created in' if created else 'from'} {token_file})", flush=True)
     print(f"recordings: {service.recorder.data_dir}", file=sys.stderr, flush=True)
+    # uvicorn shuts down gracefully on SIGINT/SIGTERM (the lifespan puts the crane in safe
+    # state), then re-raises the signal; these handlers turn that into a normal exit 0.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _exit_quietly)
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, ws=WS_IMPL)
     if control.error is not None:
         raise control.error
