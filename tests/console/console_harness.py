@@ -1,0 +1,75 @@
+"""Processes for the console's tests: a real daemon (`antiswing daemon`, simulated crane) and helpers."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def isolated_env(root: Path) -> dict[str, str]:
+    """Environment whose token and data folders live under `root`, never the user's."""
+    return {**os.environ, "XDG_STATE_HOME": str(root / "state"),
+            "XDG_DATA_HOME": str(root / "data"), "PYTHONUNBUFFERED": "1"}
+
+
+def wait_for_http(url: str, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"process exited with {proc.returncode}: {proc.args}")
+        try:
+            httpx.get(url, timeout=1.0)
+            return
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    raise RuntimeError(f"{url} did not answer within {timeout_s} s")
+
+
+def stop_process(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class RunningDaemon:
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.token_file = root / "token"
+        self.env = isolated_env(root)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(self.port),
+             "--token-file", str(self.token_file), "--data-dir", str(root / "recordings"),
+             "--log-level", "error"],
+            env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        wait_for_http(f"{self.url}/api/status", self.proc)
+        self.token = self.token_file.read_text().strip()
+
+    def status(self) -> dict:
+        return httpx.get(f"{self.url}/api/status", timeout=3).json()
+
+    def operator(self, method: str, path: str, body=None) -> httpx.Response:
+        return httpx.request(method, f"{self.url}{path}", json=body, timeout=3,
+                             headers={"Authorization": f"Bearer {self.token}"})
+
+    def make_safe(self) -> None:
+        """Back to a known state between tests: no lease, drives off, no stop latched."""
+        self.operator("POST", "/api/driver/disable")
+        self.operator("POST", "/api/reset")

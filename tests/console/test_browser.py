@@ -1,0 +1,111 @@
+"""The console page in headless Chromium against a real daemon: E-STOP and a maneuver by clicks."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from console_harness import free_port, stop_process, wait_for_http
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync"]
+
+pytestmark = [pytest.mark.integration,
+              pytest.mark.skipif(not CHROMIUM.exists(),
+                                 reason="needs Debian chromium at /usr/bin/chromium "
+                                        "(apt-get install chromium; .ci/run installs it)")]
+
+
+@pytest.fixture(scope="module")
+def console(daemon, tmp_path_factory):
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "antiswing.cli", "console", "--api", daemon.url,
+         "--port", str(port), "--token-file", str(daemon.token_file)],
+        env=daemon.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    url = f"http://127.0.0.1:{port}"
+    wait_for_http(url, proc)
+    yield url
+    stop_process(proc)
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    from playwright.sync_api import sync_playwright
+    with sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            str(tmp_path_factory.mktemp("chromium-profile")), executable_path=str(CHROMIUM),
+            args=CHROMIUM_ARGS, headless=True, viewport={"width": 1400, "height": 860})
+        yield context
+        context.close()
+
+
+@pytest.fixture(scope="module")
+def page(browser, console):
+    """One page for the module: software WebGL takes seconds to compile its shaders at load."""
+    page = browser.new_page()
+    page.goto(console)
+    page.get_by_role("button", name="E-STOP").wait_for(timeout=30_000)
+    yield page
+    page.close()
+
+
+def wait_for(predicate, what: str, timeout_s: float = 15.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def click(page, name: str) -> None:
+    page.get_by_role("button", name=name).click()
+
+
+@pytest.mark.slow
+def test_the_page_shows_the_estop_and_clicking_it_latches_the_daemons_stop(page, fresh_daemon):
+    daemon = fresh_daemon
+    assert not daemon.status()["stop"]["latched"]
+    assert page.get_by_role("button", name="E-STOP").is_visible()
+    click(page, "E-STOP")
+    stop = wait_for(lambda: daemon.status()["stop"]["latched"] and daemon.status()["stop"],
+                    "the e-stop to latch")
+    assert stop["kind"] == "emergency" and "console" in stop["reason"]
+    page.get_by_text("LATCHED", exact=True).wait_for(timeout=10_000)   # the status panel says so too
+
+
+@pytest.mark.slow
+def test_an_operator_takes_control_and_runs_a_maneuver_by_clicks(page, fresh_daemon, tmp_path):
+    daemon = fresh_daemon
+    click(page, "Take control")
+    lease = wait_for(lambda: daemon.status()["lease"]["held"] and daemon.status()["lease"],
+                     "the console to take the lease")
+    assert lease["client"].startswith("console@")
+    click(page, "Enable drives")
+    wait_for(lambda: daemon.status()["driver"]["state"] == "enabled", "the drives to enable")
+    x_start = daemon.status()["sample"]["x"]
+    # against the field's default (+0.5) when there is room, so the direction proves the entry
+    distance = -0.2 if x_start >= 0.28 else 0.3
+    page.get_by_label("Distance x [m]").fill(str(distance))
+    page.get_by_label("Distance x [m]").press("Enter")
+    click(page, "Run maneuver")
+    run = wait_for(lambda: daemon.status()["run"]["last"], "the maneuver to start")
+    assert run["kind"] == "translate"
+    wait_for(lambda: abs(daemon.status()["sample"]["x"] - x_start) > 0.1, "the trolley to move")
+    assert (daemon.status()["reference"]["x"] - x_start) * distance > 0   # the way we asked
+    page.screenshot(path=str(tmp_path / "console.png"))
+    click(page, "E-STOP")
+    wait_for(lambda: daemon.status()["stop"]["latched"], "the e-stop to latch")
+    click(page, "Release control")
+    wait_for(lambda: not daemon.status()["lease"]["held"], "the lease to be released")
+    recordings = httpx.get(f"{daemon.url}/api/recordings", timeout=3).json()
+    assert run["recording"] in {entry["name"] for entry in recordings}

@@ -1,0 +1,113 @@
+"""The console's API client against a real daemon: answers, refusals by name, telemetry."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from antiswing.console.app import format_fit
+from antiswing.console.client import DaemonClient, TelemetryStream, check_api_url
+from antiswing.console.panels import format_status
+from antiswing.errors import (AuthenticationError, ConflictError, DaemonUnreachableError,
+                              ForbiddenError, InputError)
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture
+def operator(fresh_daemon):
+    client = DaemonClient(fresh_daemon.url, fresh_daemon.token, client_name="test-operator")
+    yield client
+    if client.lease:
+        client.release_lease()
+    client.close()
+
+
+def test_reading_needs_no_token_and_the_status_renders(fresh_daemon):
+    client = DaemonClient(fresh_daemon.url)
+    status = client.status()
+    assert status["driver"]["name"] == "sim" and "crane" in client.config()
+    text = format_status(status, lease_mine=False, telemetry_ok=True)
+    assert "**E-stop:** clear" in text and "sim (" in text
+    assert f"x = {status['sample']['x']:.3f} m" in text
+    client.close()
+
+
+def test_commands_without_the_right_token_are_refused_by_status(fresh_daemon):
+    with pytest.raises(AuthenticationError, match="401"):
+        DaemonClient(fresh_daemon.url).enable()
+    with pytest.raises(ForbiddenError, match="403"):
+        DaemonClient(fresh_daemon.url, token="not-the-token-at-all").enable()
+
+
+def test_refusals_carry_the_daemons_words_and_field(operator):
+    with pytest.raises(ConflictError, match="409.*enable"):
+        operator.maneuver(kind="translate", x_m=0.2)      # drives are off
+    with pytest.raises(InputError, match="422.*x_m"):
+        operator.maneuver(kind="translate", x_m="far")
+    with pytest.raises(InputError, match="404"):
+        operator.recording_csv("no-such-recording")
+
+
+def test_estop_needs_no_token_and_latches_until_reset(operator, fresh_daemon):
+    DaemonClient(fresh_daemon.url).estop("test")
+    stop = operator.status()["stop"]
+    assert stop["latched"] and stop["kind"] == "emergency" and stop["reason"] == "test"
+    with pytest.raises(ConflictError):
+        operator.enable()
+    operator.reset()
+    assert not operator.status()["stop"]["latched"]
+
+
+def test_the_lease_shuts_out_other_operators_until_released(operator, fresh_daemon):
+    operator.take_lease(ttl_s=30)
+    assert operator.status()["lease"]["client"] == "test-operator"
+    rival = DaemonClient(fresh_daemon.url, fresh_daemon.token, client_name="rival")
+    with pytest.raises(ConflictError, match="test-operator"):
+        rival.enable()
+    operator.enable()          # the holder is obeyed (and renews by using it)
+    operator.disable()
+    operator.release_lease()
+    rival.enable()
+    rival.disable()
+    rival.close()
+
+
+def test_telemetry_arrives_decimated_to_the_asked_rate(fresh_daemon):
+    client = DaemonClient(fresh_daemon.url)
+    stream = TelemetryStream(client.telemetry_url(25.0))
+    stream.start()
+    try:
+        deadline = time.monotonic() + 10
+        while len(stream.history) < 10 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        frames = stream.snapshot()
+        assert stream.connected and len(frames) >= 10
+        seqs = [frame["seq"] for frame in frames]
+        assert all(seq % 4 == 0 for seq in seqs)   # 100 Hz / 25 Hz: every 4th tick
+        assert {"x", "gamma", "phi", "theta", "L"} <= frames[-1].keys()
+    finally:
+        stream.stop()
+        client.close()
+
+
+def test_an_absent_daemon_is_unreachable_not_a_crash(unused_port):
+    client = DaemonClient(f"http://127.0.0.1:{unused_port}")
+    with pytest.raises(DaemonUnreachableError):
+        client.status()
+    with pytest.raises(DaemonUnreachableError):
+        client.estop()
+    assert "unreachable" in format_status(None, False, False, "connection refused")
+
+
+@pytest.mark.parametrize("url", ["127.0.0.1:8000", "ftp://host", "http://", "http://h:99999"])
+def test_bad_api_urls_are_refused_by_name(url):
+    with pytest.raises(InputError, match="--api"):
+        check_api_url(url)
+
+
+def test_an_identification_fit_is_shown_per_axis():
+    text = format_fit({"x": {"params": {"coulomb_pos_v": 0.91, "viscous_neg_vs": 5.98},
+                             "fit_percent": 93.2}, "gamma": {"fit": None, "error": "x"}})
+    assert "coulomb_pos_v = 0.91" in text and "93.2 %" in text and "**gamma:**" in text
