@@ -99,3 +99,18 @@ def test_simulate_maneuver_command_writes_a_recording(tmp_path):
     assert abs(rec["gamma"][-1] - math.pi / 2) < math.radians(1.0)
     assert rec.config is not None and rec.meta["controller"] == "delay+fc"
     assert np.abs(rec["u_gamma"]).max() <= paper_config().crane.voltage_limit_v
+
+
+def test_antiswing_simulate_maneuver_end_to_end(tmp_path, capsys):
+    from antiswing.cli import main
+
+    config_path = tmp_path / "crane.json"
+    save_config(paper_config(), config_path)
+    out = tmp_path / "tr.csv"
+    code = main(["simulate", "--maneuver", "translate", "--controller", "fuzzy",
+                 "--friction-compensation", "--config", str(config_path), "--out", str(out)])
+    assert code == 0
+    rec = read_recording(out)
+    assert rec["x_ref"][-1] == pytest.approx(0.95)
+    assert abs(rec["x"][-1] - 0.95) < 0.005
+    assert "residual swing" in capsys.readouterr().err
