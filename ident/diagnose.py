@@ -20,9 +20,10 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from scipy.stats import f as f_dist
 
 from antiswing.ident import evidence
-from antiswing.ident.fitting import fit
+from antiswing.ident.fitting import fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import Windows, fit_percent
 from antiswing.ident.series import Series
@@ -30,7 +31,10 @@ from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec, make_spec, registry
 
 MIN_REDUCTION = 0.10
+MIN_FOLD_REDUCTION = 0.05
+MAX_P = 1e-3
 MIN_T = 3.0
+MAX_CONFIRM = 3
 LOOKALIKE_RATIO = 0.8
 # In-sample squared-error gain below which a candidate is not refined: 5 % of the SSE is 2.5 %
 # of the normalised error, a quarter of what significance needs.
@@ -49,13 +53,24 @@ class Scored:
     reduction: float = 0.0
     t_stat: float = 0.0
     significant: bool = False
+    fold_reductions: list = dataclasses.field(default_factory=list)
+    p_value: float = 1.0
     lookalikes: list = dataclasses.field(default_factory=list)
+    explained_by: str | None = None  # significant alone, but not on top of this one
+
+
+def fold_of(count: int) -> np.ndarray:
+    """Fold (0 or 1) of each of `count` windows: a golden-ratio (Sturmian) sequence, so both
+    folds are interleaved over the whole record and neither locks onto the phase of a periodic
+    excitation (plain alternation of 1 s windows sees one half of the 12 s period of the
+    references (39), (41) only)."""
+    return (np.floor(np.arange(count) * (np.sqrt(5.0) - 1.0)).astype(int) % 2)
 
 
 def folds(wins: Windows) -> list[Windows]:
-    """Two interleaved folds of windows (alternating, so both cover the whole record)."""
-    index = np.arange(len(wins.starts))
-    return [Windows(wins.starts[index % 2 == k], wins.length) for k in (0, 1)]
+    """The two folds of windows."""
+    fold = fold_of(len(wins.starts))
+    return [Windows(wins.starts[fold == k], wins.length) for k in (0, 1)]
 
 
 def candidates(model: CraneModel) -> list[EffectSpec]:
@@ -71,18 +86,22 @@ def candidates(model: CraneModel) -> list[EffectSpec]:
 
 
 def cross_validate(series: Series, base: CraneModel, specs: tuple[EffectSpec, ...],
-                   wins: Windows, spread: np.ndarray, screen: float = 0.0) -> Scored:
-    """Fit `specs` on each fold, predict the other; the held-out error of every window.
-    The second fold's fit starts from the first's (the same physics, other windows)."""
-    parts = folds(wins)
+                   wins: Windows, spread: np.ndarray, base_sse: np.ndarray,
+                   screen: float = 0.0) -> Scored:
+    """Fit `specs` on each fold (its most informative windows by the base model's per-window
+    error `base_sse`), predict the other; the held-out error of every window. The second
+    fold's fit starts from the first's (the same physics, other windows)."""
+    fold = fold_of(len(wins.starts))
     free = Free(specs)
     sse = np.empty(len(wins.starts))
     pred = np.empty((len(wins.starts), wins.length, 4))
     thetas, stderrs = [], []
-    for k, (train, test) in enumerate(((parts[0], parts[1]), (parts[1], parts[0]))):
+    for k in (0, 1):
+        train = informative(Windows(wins.starts[fold == k], wins.length), base_sse[fold == k])
+        test = Windows(wins.starts[fold != k], wins.length)
         start = thetas[0] if thetas else None
         result = fit(series, Objective(series, base, free, train, spread), start, screen)
-        rows = np.flatnonzero(np.arange(len(wins.starts)) % 2 == 1 - k)
+        rows = np.flatnonzero(fold != k)
         pred[rows], sse[rows] = Objective(series, base, free, test, spread).evaluate(result.theta)
         thetas.append(result.theta)
         stderrs.append(result.stderr)
@@ -103,10 +122,31 @@ def paired_t(better: np.ndarray, worse: np.ndarray) -> float:
     return float(gain.mean() / spread) if spread > 0 else (np.inf if gain.mean() > 0 else 0.0)
 
 
+def reduction(sse: np.ndarray, base_sse: np.ndarray) -> float:
+    return float(1.0 - np.sqrt(sse.sum() / base_sse.sum()))
+
+
+def f_test_p(sse: np.ndarray, base_sse: np.ndarray, n_params: int) -> float:
+    """p-value of the held-out gain against an extra-parameter F test, counting one piece of
+    evidence per window and channel (residuals inside a window are correlated)."""
+    pieces = 4 * len(sse)
+    gain = base_sse.sum() - sse.sum()
+    if gain <= 0:
+        return 1.0
+    dof = max(pieces - n_params, 1)
+    return float(f_dist.sf(gain / n_params / (sse.sum() / dof), n_params, dof))
+
+
 def _score(scored: Scored, base_sse: np.ndarray) -> None:
-    scored.reduction = 1.0 - np.sqrt(scored.held_out_sse.sum() / base_sse.sum())
+    scored.reduction = reduction(scored.held_out_sse, base_sse)
     scored.t_stat = paired_t(scored.held_out_sse, base_sse)
-    scored.significant = bool(scored.reduction >= MIN_REDUCTION and scored.t_stat >= MIN_T)
+    fold = fold_of(len(base_sse))
+    scored.fold_reductions = [reduction(scored.held_out_sse[fold == k], base_sse[fold == k])
+                              for k in (0, 1)]
+    scored.p_value = f_test_p(scored.held_out_sse, base_sse, len(scored.theta))
+    scored.significant = bool(scored.reduction >= MIN_REDUCTION
+                              and min(scored.fold_reductions) >= MIN_FOLD_REDUCTION
+                              and scored.p_value <= MAX_P)
 
 
 def _mark_lookalikes(ranked: list[Scored]) -> None:
@@ -120,6 +160,28 @@ def _mark_lookalikes(ranked: list[Scored]) -> None:
                 other.lookalikes.append(first.spec.label)
 
 
+def _confirm(series: Series, base: CraneModel, ranked: list[Scored], wins: Windows,
+             spread: np.ndarray, base_sse: np.ndarray, progress=None) -> None:
+    """A second missing effect must still pay its way on top of the first: the errors of one
+    missing effect leak into others (a tilt's force error also disturbs the swing a bit)."""
+    significant = [item for item in ranked if item.significant]
+    if not significant:
+        return
+    top = significant[0]
+    others = [item for item in significant[1:] if item.spec.label not in top.lookalikes]
+    for item in others[MAX_CONFIRM:]:
+        item.significant = False  # far down the list: left to the next round of diagnose
+        item.explained_by = top.spec.label
+    for item in others[:MAX_CONFIRM]:
+        if progress:
+            progress(f"confirming {item.spec.label} on top of {top.spec.label}")
+        both = cross_validate(series, base, (top.spec, item.spec), wins, spread, base_sse)
+        if reduction(both.held_out_sse, top.held_out_sse) < MIN_REDUCTION \
+                or f_test_p(both.held_out_sse, top.held_out_sse, len(item.theta)) > MAX_P:
+            item.significant = False
+            item.explained_by = top.spec.label
+
+
 def rank(series: Series, base: CraneModel, wins: Windows, progress=None) -> tuple[list, dict]:
     """Cross-validate every candidate against the base model; ranked best first."""
     spread = channel_spread(series, wins)
@@ -129,11 +191,12 @@ def rank(series: Series, base: CraneModel, wins: Windows, progress=None) -> tupl
     for n, spec in enumerate(specs):
         if progress:
             progress(f"candidate {n + 1}/{len(specs)}: {spec.label}")
-        item = cross_validate(series, base, (spec,), wins, spread, SCREEN)
+        item = cross_validate(series, base, (spec,), wins, spread, base_sse, SCREEN)
         _score(item, base_sse)
         scored.append(item)
     scored.sort(key=lambda s: -s.reduction)
     _mark_lookalikes(scored)
+    _confirm(series, base, scored, wins, spread, base_sse, progress)
     context = {"base_sse": base_sse, "base_pred": base_pred, "spread": spread}
     return scored, context
 
@@ -147,11 +210,15 @@ def candidate_document(item: Scored, series: Series, wins: Windows) -> dict:
            "error_reduction": float(item.reduction),
            "fit_percent_after": dict(zip(("x", "gamma", "phi", "theta"), map(float, after))),
            "significant": item.significant, "t_statistic": _finite(item.t_stat),
+           "p_value": float(item.p_value),
+           "fold_reductions": [float(r) for r in item.fold_reductions],
            "params": {name: {"value": float(v), "stderr": _finite(s)}
                       for name, v, s in zip(Free((item.spec,)).names, item.theta,
                                             item.stderr)},
            "evidence": evidence.sentence(item.spec.with_values(values), series),
            "held_out_error": normalised_error(item.held_out_sse.sum())}
+    if item.explained_by:
+        doc["explained_by"] = item.explained_by
     if item.lookalikes:
         doc["lookalikes"] = list(item.lookalikes)
         doc["tell_apart"] = [evidence.tell_apart(item.spec.label, other)

@@ -26,12 +26,16 @@ from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.integrator import derivative
 
 GRID_POINTS = 5
+GAUSS_NEWTON_STEPS = 2  # on the equation error, after the grid: cheap, no simulation
 MAX_EVALUATIONS = 10
-# A fit uses at most this many horizon windows, spread evenly over what it is given: 10 s of
-# closed-loop excitation pin down three parameters far below their bounds' width, and the
-# cost of a fit then stops growing with the recording's length.
+# A fit uses at most this many horizon windows (the most informative, see fitting_windows):
+# 10 s of closed-loop excitation pin down three parameters far below their bounds' width, and
+# the cost of a fit then stops growing with the recording's length.
 MAX_FIT_WINDOWS = 10
 EDGE = 6  # samples at each end where smoothed accelerations are one-sided
+# Smoothed accelerations are averages over 11 samples: every 3rd one carries nearly all the
+# information at a third of the cost.
+EQUATION_STRIDE = 3
 
 
 @dataclasses.dataclass
@@ -56,41 +60,45 @@ def _accelerations(states, applied, L_ddot, p, out):
             out[k, c] = d[ix.XD + c]
 
 
-def model_accelerations(series: Series, model: CraneModel) -> np.ndarray:
-    """(N, 4) accelerations the model gives at every measured state under the measured inputs."""
+def model_accelerations(series: Series, model: CraneModel, at: np.ndarray | None = None
+                        ) -> np.ndarray:
+    """(n, 4) accelerations the model gives at measured states (samples `at`, default all)
+    under the measured inputs."""
     p = model.params()
-    at = np.arange(len(series))
+    at = np.arange(len(series)) if at is None else at
     states = restart_states(series, model, p, at)
-    _, L_ddot = series.l_rates()
-    out = np.empty((len(series), 4))
-    _accelerations(states, applied_voltage(series, p), np.ascontiguousarray(L_ddot), p, out)
+    out = np.empty((len(at), 4))
+    _accelerations(states, np.ascontiguousarray(applied_voltage(series, p)[at]),
+                   np.ascontiguousarray(series.L_ddot[at]), p, out)
     return out
 
 
-def _equation_rows(series: Series) -> np.ndarray:
-    """(N, 4) weights of the acceleration equations: drives only while moving, no edges."""
-    weights = np.zeros((len(series), 4))
-    moving = np.abs(series.yd[:, :2]) > STANDSTILL
-    weights[:, :2] = moving
-    weights[:, 2:] = 1.0
-    weights[:EDGE] = weights[-EDGE:] = 0.0
-    spread = np.sqrt((series.ydd ** 2 * weights).sum(axis=0) / np.maximum(weights.sum(0), 1))
-    return weights / np.maximum(spread, 1e-9)
+def _equation_rows(series: Series) -> tuple[np.ndarray, np.ndarray]:
+    """Samples used by the equation error (every EQUATION_STRIDE-th, no edges) and (n, 4)
+    weights of their acceleration equations (drives only while moving)."""
+    at = np.arange(EDGE, len(series) - EDGE, EQUATION_STRIDE)
+    weights = np.ones((len(at), 4))
+    weights[:, :2] = np.abs(series.yd[at, :2]) > STANDSTILL
+    acc = series.ydd[at]
+    spread = np.sqrt((acc ** 2 * weights).sum(axis=0) / np.maximum(weights.sum(0), 1))
+    return at, weights / np.maximum(spread, 1e-9)
 
 
 def equation_error_step(series: Series, objective: Objective, theta: np.ndarray) -> np.ndarray:
     """One Gauss-Newton step on the acceleration error (exact for linear parameters)."""
-    weights = _equation_rows(series)
-    base = model_accelerations(series, objective.model(theta))
-    step = 0.1 * objective.free.scale
+    at, weights = _equation_rows(series)
+    base = model_accelerations(series, objective.model(theta), at)
+    free = objective.free
+    step = 0.1 * free.scale
+    step = np.where(theta + step > free.high, -step, step)  # stay inside the bounds
     columns = []
     for i, h in enumerate(step):
         shifted = theta.copy()
         shifted[i] += h
-        columns.append(((model_accelerations(series, objective.model(shifted)) - base)
+        columns.append(((model_accelerations(series, objective.model(shifted), at) - base)
                         * weights / h).ravel())
     J = np.column_stack(columns)
-    r = ((series.ydd - base) * weights).ravel()
+    r = ((series.ydd[at] - base) * weights).ravel()
     usable = np.abs(J).sum(axis=0) > 1e-9
     theta = theta.copy()
     if usable.any():
@@ -99,27 +107,43 @@ def equation_error_step(series: Series, objective: Objective, theta: np.ndarray)
     return np.clip(theta, objective.free.low, objective.free.high)
 
 
-def _grid(low: float, high: float, scale: float) -> np.ndarray:
-    """Coarse trial values spanning a parameter's plausible range around its typical size."""
-    upper = min(high, 10.0 * scale)
-    lower = max(low, -10.0 * scale)
-    if lower >= 0.0:
-        return np.unique(np.concatenate([[lower], np.geomspace(max(lower, 0.05 * scale), upper,
-                                                                 GRID_POINTS - 1)]))
-    return np.linspace(lower, upper, GRID_POINTS)
+def _grid(low: float, high: float, start: float, scale: float) -> np.ndarray:
+    """Coarse trial values of one parameter: magnitudes (bounded below by zero) on a geometric
+    grid up to ten times their typical size, signed ones (offsets, places) ±3 typical sizes
+    about the start."""
+    if low >= 0.0:
+        upper = min(high, 10.0 * scale)
+        lower = max(low, 0.05 * scale)
+        return np.unique(np.concatenate([[low], np.geomspace(lower, upper, GRID_POINTS - 1)]))
+    return np.linspace(max(low, start - 3.0 * scale), min(high, start + 3.0 * scale),
+                       GRID_POINTS)
+
+
+def _finer(values: np.ndarray, best: float, low: float, high: float) -> np.ndarray:
+    """Second look between the best coarse value and its neighbours."""
+    at = int(np.argmin(np.abs(values - best)))
+    left = values[at - 1] if at > 0 else best
+    right = values[at + 1] if at + 1 < len(values) else best
+    return np.clip(np.array([(left + best) / 2, (3 * best + left) / 4, (3 * best + right) / 4,
+                             (right + best) / 2]), low, high)
+
+
+def _best_of(objective: Objective, theta: np.ndarray, i: int, values: np.ndarray) -> np.ndarray:
+    trials = np.repeat(theta[None], len(values) + 1, axis=0)
+    trials[1:, i] = values
+    return trials[int(np.argmin(objective.window_sse(trials).sum(axis=1)))]
 
 
 def coarse_search(objective: Objective, theta: np.ndarray) -> np.ndarray:
-    """One-at-a-time grid on the prediction error (one batched evaluation per parameter)."""
+    """One-at-a-time grid on the prediction error, then a finer look around the best value
+    (one batched evaluation each)."""
     free = objective.free
     theta = theta.copy()
     for i in range(len(theta)):
-        trials = np.repeat(theta[None], GRID_POINTS + 1, axis=0)
-        values = _grid(free.low[i], free.high[i], free.scale[i])
-        trials = trials[:len(values) + 1]
-        trials[1:, i] = values
-        sse = objective.window_sse(trials).sum(axis=1)
-        theta = trials[int(np.argmin(sse))]
+        values = _grid(free.low[i], free.high[i], free.values()[i], free.scale[i])
+        theta = _best_of(objective, theta, i, values)
+        theta = _best_of(objective, theta, i, _finer(values, theta[i], free.low[i],
+                                                     free.high[i]))
     return theta
 
 
@@ -190,33 +214,44 @@ def polish(objective: Objective, theta: np.ndarray, J: np.ndarray
     return theta, steps
 
 
-def fitting_windows(wins: Windows) -> Windows:
-    """At most MAX_FIT_WINDOWS of `wins`, evenly spread."""
-    if len(wins.starts) <= MAX_FIT_WINDOWS:
+def informative(wins: Windows, base_sse: np.ndarray, count: int = MAX_FIT_WINDOWS) -> Windows:
+    """At most `count` of the windows: those the model as it stands predicts worst
+    (`base_sse` per window), where the evidence about a missing effect is (a jib that sticks
+    at a few reversals shows in a few windows only)."""
+    if len(wins.starts) <= count:
         return wins
-    pick = np.unique(np.linspace(0, len(wins.starts) - 1, MAX_FIT_WINDOWS).round().astype(int))
+    pick = np.sort(np.argsort(base_sse)[::-1][:count])
     return Windows(wins.starts[pick], wins.length)
 
 
 def fit(series: Series, objective: Objective, start: np.ndarray | None = None,
         screen: float = 0.0) -> FitResult:
-    """Fit the free parameters of `objective` (on at most MAX_FIT_WINDOWS of its windows).
+    """Fit the free parameters of `objective` on its windows.
 
     Without `start` the parameters begin at their starting values and get the coarse grid;
-    with it (a fit of similar data) only the equation-error step. With `screen` > 0 a fit whose
-    starts remove less than that fraction of the squared error stops there: a candidate that
-    cannot do better than that in-sample cannot be significant held-out."""
-    objective = objective.on(fitting_windows(objective.wins))
+    with it (a fit of similar data) only the equation-error steps. With `screen` > 0 a fit
+    whose starts remove less than that fraction of the squared error stops there: a candidate
+    that cannot do better than that in-sample cannot be significant held-out."""
     free = objective.free
-    theta0 = free.values() if start is None else np.asarray(start, dtype=float)
-    first = theta0 if start is not None else coarse_search(objective, theta0)
-    candidates = np.stack([theta0, first, equation_error_step(series, objective, first)])
-    costs = objective.window_sse(candidates).sum(axis=1)
-    start_cost, best = float(costs[0]), int(np.argmin(costs))
+    reference = free.values()  # the effects at their starting values: usually switched off
+    theta0 = reference if start is None else np.asarray(start, dtype=float)
+    linear = equation_error_step(series, objective, theta0)
+    costs = objective.window_sse(np.stack([reference, theta0, linear])).sum(axis=1)
+    start_cost = float(costs[0])
+    candidates = [reference, theta0, linear]
+    if start is None:
+        candidates.append(coarse_search(objective, candidates[int(np.argmin(costs))]))
+        costs = np.append(costs, objective.window_sse(candidates[-1][None]).sum())
+    best = int(np.argmin(costs))
     if screen > 0 and costs[best] > (1.0 - screen) * start_cost:
         return FitResult(candidates[best], np.full(len(theta0), np.inf), float(costs[best]),
                          start_cost, objective.evaluations, free.with_theta(candidates[best]))
-    theta, J = refine(objective, candidates[best])
+    polished = candidates[best]
+    for _ in range(GAUSS_NEWTON_STEPS):
+        polished = equation_error_step(series, objective, polished)
+    candidates.append(polished)
+    costs = np.append(costs, objective.window_sse(polished[None]).sum())
+    theta, J = refine(objective, candidates[int(np.argmin(costs))])
     theta, scanned = polish(objective, theta, J)
     cost = float(objective.window_sse(theta[None]).sum())
     stderr = standard_errors(objective, J, cost)

@@ -22,10 +22,12 @@ from antiswing.errors import IdentificationError
 from antiswing.ident.series import CHANNELS, Series
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.effects import Effect
 from antiswing.sim.integrator import run
 from antiswing.sim.plant import SUBSTEPS
 
 DEFAULT_HORIZON_S = 1.0
+MIN_CABLE_M = 0.05
 # Below this smoothed speed a drive is restarted "stuck" and Karnopp's test decides whether it
 # breaks away: ten times the rate noise that 11-sample smoothing leaves on encoder counts.
 STANDSTILL = 2.0e-3
@@ -81,9 +83,8 @@ def restart_states(series: Series, model: CraneModel, p: np.ndarray,
     states = np.zeros((len(at), ix.N_STATE))
     states[:, ix.X:ix.X + 4] = series.y[at] - offset
     states[:, ix.XD:ix.XD + 4] = series.yd[at]
-    L_dot, _ = series.l_rates()
     states[:, ix.L] = series.L[at]
-    states[:, ix.LD] = L_dot[at]
+    states[:, ix.LD] = series.L_dot[at]
     applied = applied_voltage(series, p)
     states[:, ix.VX_APPLIED] = applied[at, 0]
     states[:, ix.VG_APPLIED] = applied[at, 1]
@@ -91,15 +92,15 @@ def restart_states(series: Series, model: CraneModel, p: np.ndarray,
         v = states[:, ix.XD + axis]
         states[:, ix.MODE_X + axis] = np.where(np.abs(v) > STANDSTILL, np.sign(v), 0.0)
     for spec in model.effects:
-        for row in states:
-            spec.effect.adjust_state(row, spec.axis, spec.values)
+        if type(spec.effect).adjust_state is not Effect.adjust_state:
+            for row in states:
+                spec.effect.adjust_state(row, spec.axis, spec.values)
     return states
 
 
 def kernel_inputs(series: Series) -> np.ndarray:
     """(N, 3) kernel input rows: commands and the cable's acceleration."""
-    _, L_ddot = series.l_rates()
-    return np.ascontiguousarray(np.column_stack([series.u, L_ddot]))
+    return np.ascontiguousarray(np.column_stack([series.u, series.L_ddot]))
 
 
 @njit(cache=True, parallel=True)
@@ -123,9 +124,17 @@ def predict_windows(series: Series, models: list[CraneModel], wins: Windows,
     for the caller to penalise (a fit's trial step may wander into an unstable corner)."""
     P = np.stack([m.params() for m in models])
     S0 = np.stack([restart_states(series, m, p, wins.starts) for m, p in zip(models, P)])
+    # a trial cable length at or below zero is no pendulum (its mass matrix is singular)
+    unphysical = S0[:, :, ix.L].min(axis=1) < MIN_CABLE_M
+    S0[unphysical, :, ix.L] = series.config.crane.cable_length_m
     out = np.empty((len(models), len(wins.starts), wins.length, 4))
-    _run_windows(P, S0, wins.starts.astype(np.int64), wins.length, kernel_inputs(series),
-                 series.dt, SUBSTEPS, out)
+    try:
+        _run_windows(P, S0, wins.starts.astype(np.int64), wins.length, kernel_inputs(series),
+                     series.dt, SUBSTEPS, out)
+    except (ZeroDivisionError, SystemError) as exc:
+        raise IdentificationError(f"the model cannot be simulated on this recording: {exc}") \
+            from exc
+    out[unphysical] = np.nan
     if strict and not np.isfinite(out).all():
         raise IdentificationError("the model diverged on this recording (non-finite prediction)")
     for model, block in zip(models, out):

@@ -34,6 +34,8 @@ class Series:
     gap_after: np.ndarray    # (N,) bool: the interval k -> k+1 is a gap
     yd: np.ndarray           # (N, 4) smoothed rates of the measured channels
     ydd: np.ndarray          # (N, 4) smoothed accelerations
+    L_dot: np.ndarray        # (N,) cable length rate (zero without hoisting)
+    L_ddot: np.ndarray       # (N,)
     extra: dict = dataclasses.field(default_factory=dict)  # other columns (x_ref, ...)
 
     def __len__(self) -> int:
@@ -43,19 +45,11 @@ class Series:
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
 
-    def l_rates(self) -> tuple[np.ndarray, np.ndarray]:
-        """Cable length rate and acceleration (zero without hoisting)."""
-        if np.ptp(self.L) == 0.0:
-            zeros = np.zeros(len(self))
-            return zeros, zeros
-        return (savgol_filter(self.L, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=1, delta=self.dt),
-                savgol_filter(self.L, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, delta=self.dt))
-
     def slice(self, start: int, stop: int) -> "Series":
         """Samples start..stop-1 as a series of their own."""
         cut = {k: v[start:stop] for k, v in self.extra.items()}
         arrays = {name: getattr(self, name)[start:stop]
-                  for name in ("t", "y", "u", "L", "gap_after", "yd", "ydd")}
+                  for name in ("t", "y", "u", "L", "gap_after", "yd", "ydd", "L_dot", "L_ddot")}
         return dataclasses.replace(self, extra=cut, **arrays)
 
 
@@ -101,8 +95,12 @@ def from_columns(columns: dict, config: CraneConfig | None, source: str = "recor
     y = np.stack([data[c] for c in CHANNELS], axis=1)
     yd = savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=1, delta=dt, axis=0)
     ydd = savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, delta=dt, axis=0)
+    hoisting = np.ptp(L) > 0.0
+    L_dot, L_ddot = ((savgol_filter(L, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=d, delta=dt)
+                      for d in (1, 2)) if hoisting else (np.zeros_like(L), np.zeros_like(L)))
     return Series(t=t, y=y, u=np.stack([data[c] for c in INPUTS], axis=1), L=L, config=config,
-                  dt=dt, gap_after=gap_after, yd=yd, ydd=ydd, extra=extra)
+                  dt=dt, gap_after=gap_after, yd=yd, ydd=ydd, L_dot=L_dot, L_ddot=L_ddot,
+                  extra=extra)
 
 
 def _numeric(values) -> bool:

@@ -8,7 +8,7 @@ import numpy as np
 
 from antiswing.ident import diagnose as dg
 from antiswing.ident import residuals
-from antiswing.ident.fitting import fit
+from antiswing.ident.fitting import MAX_FIT_WINDOWS, fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
                                      windows)
@@ -33,8 +33,10 @@ def fitted_model(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
     if progress:
         progress(f"fitting {', '.join(s.label for s in specs)}")
     wins = windows(series, horizon_s)
-    result = fit(series, Objective(series, base, Free(tuple(specs)), wins,
-                                   channel_spread(series, wins)))
+    spread = channel_spread(series, wins)
+    base_sse, _ = dg.base_scores(series, base, wins, spread)
+    result = fit(series, Objective(series, base, Free(tuple(specs)),
+                                   informative(wins, base_sse, 2 * MAX_FIT_WINDOWS), spread))
     return base.with_effects(result.specs), result.params(Free(tuple(specs)))
 
 
@@ -143,7 +145,7 @@ def ladder(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
     for k in range(1, len(specs) + 1):
         if progress:
             progress(f"ladder step {k}/{len(specs)}")
-        scored = dg.cross_validate(series, base, tuple(specs[:k]), wins, spread)
+        scored = dg.cross_validate(series, base, tuple(specs[:k]), wins, spread, base_sse)
         steps.append({"model": base.labels + [s.label for s in specs[:k]],
                       "fit_percent": channel_dict(
                           fit_percent(measured, scored.predictions.reshape(-1, 4))),
