@@ -13,6 +13,8 @@ Inputs (SI units), the contract with the daemon's 100 Hz loop:
   reference         dict   x_ref [m], gamma_ref [rad] (required for feedback controllers);
                            x_ref_dot [m/s], gamma_ref_dot [rad/s] (default 0);
                            x_ref_ddot [m/s²], gamma_ref_ddot [rad/s²] (used by "none" only)
+  (objects with these names as attributes work too; a reference object may drop "_ref":
+   motion.Reference(x, gamma, x_dot, gamma_dot) as the daemon passes it)
 Output: Voltages(u_x, u_gamma) [V], clipped to the configured voltage limit.
 
 Swing-law sign (see damping.py): V = V_pd + Vs with Vs = Kdel·φ(τ − τdel) for "delay" (Kdel =
@@ -25,6 +27,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+from collections.abc import Mapping
 from typing import NamedTuple
 
 from antiswing.daemon.friction_comp import FrictionCompensator
@@ -176,20 +179,33 @@ class FuzzySwing(NoSwing):
         return self.law(angle, rate)
 
 
-def _read(source: dict, key: str, what: str) -> float:
-    try:
-        value = source[key]
-    except KeyError:
-        raise InputError(f"{what} is missing {key!r}") from None
-    except TypeError:
-        raise InputError(f"{what} must be a dict, got {type(source).__name__}") from None
+# Objects instead of dicts (the daemon's Sample and motion.Reference) are read by attribute;
+# a reference object names its fields without the _ref suffix (x, x_dot, …).
+_ATTRIBUTE = {"x_ref": "x", "gamma_ref": "gamma", "x_ref_dot": "x_dot",
+              "gamma_ref_dot": "gamma_dot", "x_ref_ddot": "x_ddot", "gamma_ref_ddot": "gamma_ddot"}
+_MISSING = object()
+
+
+def _lookup(source, key: str):
+    if isinstance(source, Mapping):
+        return source.get(key, _MISSING)
+    value = getattr(source, key, _MISSING)
+    if value is _MISSING and key in _ATTRIBUTE:
+        value = getattr(source, _ATTRIBUTE[key], _MISSING)
+    return value
+
+
+def _read(source, key: str, what: str) -> float:
+    value = _lookup(source, key)
+    if value is _MISSING:
+        raise InputError(f"{what} is missing {key!r}")
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
         raise InputError(f"{what} {key!r} must be a finite number, got {value!r}")
     return float(value)
 
 
-def _optional(source: dict, key: str, what: str) -> float:
-    return _read(source, key, what) if key in source else 0.0
+def _optional(source, key: str, what: str) -> float:
+    return 0.0 if _lookup(source, key) is _MISSING else _read(source, key, what)
 
 
 class _Loop:
@@ -292,7 +308,7 @@ LAW_PARAMS = {
     "swing_pd": {"kp_swing": None, "kd_swing": None},
     "fuzzy": {"rules": None, "a": 1 / 3, "b": 2 / 3, "k_phi": None, "k_phid": None, "k_v": None},
 }
-CONTROLLER_NAMES = tuple(LAW_PARAMS)
+CONTROLLERS = tuple(LAW_PARAMS)
 _POSITIVE = {"kp", "kd", "rate_filter_s", "x_floor_m", "comp_zero_band", "comp_slope", "tau_del"}
 
 

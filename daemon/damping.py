@@ -30,6 +30,8 @@ import math
 import numpy as np
 import scipy.optimize
 
+from antiswing.errors import InputError
+
 A_SWING = 4.0 * math.pi ** 2
 KP_DEFAULT, KD_DEFAULT = 100.0, 20.0
 CONTROLLERS = ("delay", "delay2")
@@ -46,7 +48,7 @@ def _delay_term(controller: str, kp: float, kd: float) -> np.ndarray:
         return np.array([0.0, 0.0, -1.0])
     if controller == "delay2":
         return np.array([0.0, 0.0, kp, kd])
-    raise ValueError(f"unknown delay controller {controller!r} (expected one of {CONTROLLERS})")
+    raise InputError(f"unknown delay controller {controller!r} (expected one of {CONTROLLERS})")
 
 
 def pade_coefficients(controller: str, k_del, tau_del, order: int = 20,

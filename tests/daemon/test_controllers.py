@@ -2,6 +2,8 @@
 normalisation across cable lengths and masses, and the refusals of bad input."""
 
 import math
+import types
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ import scipy.linalg
 from hypothesis import given, settings, strategies as st
 
 from antiswing.daemon import damping as d
-from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
+from antiswing.daemon.controllers import CONTROLLERS, make_controller
 from antiswing.errors import InputError
 from antiswing.sim.params import paper_config
 
@@ -94,7 +96,7 @@ def test_one_design_holds_for_every_cable_length_and_load_mass(length, mass):
 
 def test_registry_knows_every_name_and_builds_fresh_objects():
     config = paper_config()
-    for name in CONTROLLER_NAMES:
+    for name in CONTROLLERS:
         one, two = make_controller(name, config), make_controller(name, config)
         assert one is not two
         u = one.update(0.0, {"x": 0.5, "gamma": 0.0, "phi": 0.0, "theta": 0.0},
@@ -157,3 +159,23 @@ def test_open_loop_feeds_the_reference_acceleration_through_the_drive_gain():
     assert u.u_x == pytest.approx(0.5 / c.motor_gain_x)
     inertia = 1 + c.trolley_mass_kg / c.jib_inertia_kgm2 * 0.25
     assert u.u_gamma == pytest.approx(inertia * 0.2 / c.motor_gain_gamma)
+
+
+class _Reference(NamedTuple):   # the shape of the daemon's motion.Reference
+    x: float
+    gamma: float
+    x_dot: float = 0.0
+    gamma_dot: float = 0.0
+
+
+def test_daemon_sample_and_reference_objects_work_like_dicts():
+    config = paper_config()
+    as_dicts, as_objects = make_controller("delay", config), make_controller("delay", config)
+    for k in range(5):
+        t, phi = 0.01 * k, 0.01 * k
+        sample = types.SimpleNamespace(t=t, x=0.5, gamma=0.1, phi=phi, theta=-phi, L=0.9)
+        by_object = as_objects.update(t, sample, _Reference(0.6, 0.2, 0.1, 0.05))
+        by_dict = as_dicts.update(t, {"x": 0.5, "gamma": 0.1, "phi": phi, "theta": -phi},
+                                  {"x_ref": 0.6, "gamma_ref": 0.2, "x_ref_dot": 0.1,
+                                   "gamma_ref_dot": 0.05})
+        assert by_object == by_dict
