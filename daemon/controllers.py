@@ -27,6 +27,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping
 from typing import NamedTuple
 
@@ -199,7 +200,7 @@ def _read(source, key: str, what: str) -> float:
     value = _lookup(source, key)
     if value is _MISSING:
         raise InputError(f"{what} is missing {key!r}")
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if not isinstance(value, numbers.Real) or isinstance(value, bool) or not math.isfinite(value):
         raise InputError(f"{what} {key!r} must be a finite number, got {value!r}")
     return float(value)
 
@@ -229,7 +230,7 @@ class _Loop:
         return {"controller": self.name, "t": self._t, **self._last}
 
     def _measure(self, t, measurement) -> tuple[float, dict, dict]:
-        if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
+        if not isinstance(t, numbers.Real) or isinstance(t, bool) or not math.isfinite(t):
             raise InputError(f"controller time t must be a finite number, got {t!r}")
         if self._t is not None and t <= self._t:
             raise InputError(f"controller time t must increase: got {t} after {self._t}")

@@ -179,3 +179,10 @@ def test_daemon_sample_and_reference_objects_work_like_dicts():
                                   {"x_ref": 0.6, "gamma_ref": 0.2, "x_ref_dot": 0.1,
                                    "gamma_ref_dot": 0.05})
         assert by_object == by_dict
+
+
+def test_numpy_scalars_are_numbers_too():
+    controller = make_controller("pd", paper_config())
+    u = controller.update(np.float32(0.0), {k: np.float32(v) for k, v in _meas().items()},
+                          {"x_ref": np.float64(0.5), "gamma_ref": np.int64(0)})
+    assert u == (0.0, 0.0)
