@@ -93,3 +93,14 @@ def test_settling_time_of_an_undamped_swing_is_the_whole_run_and_of_rest_zero():
     runs = [ll.Scenario(0.0, math.radians(2.0)), ll.Scenario(0.0, 0.0)]
     _, states, _, _ = ll.simulate(ll.Law(ll.LAW_NONE), runs, duration=3.0)
     np.testing.assert_allclose(fd.settling_times(states, runs), [3.0, 0.0], atol=ll.STEP)
+
+
+def test_cells_without_data_are_filled_from_their_neighbours_and_marked():
+    # samples on the diagonal band only: the far corners get no data
+    x = np.linspace(-0.5, 0.5, 101)
+    table = fz.wang_mendel(x, x, -x)
+    assert not table.filled[0, 6] and table.degree[0, 6] == 0.0
+    assert table.filled[ZO, ZO] and table.labels[ZO, ZO] == ZO
+    assert "no data reached this cell" in table.format()
+    labels = table.labels - 3
+    np.testing.assert_array_equal(labels, -labels[::-1, ::-1])
