@@ -183,6 +183,9 @@ class Console:
         if current.get("name") != name or (current.get("params") or {}) != params:
             self.client.set_controller(name, params)
 
+    def jog(self, x_dot: float, gamma_dot: float, hold_s: float) -> dict:
+        return self.client.jog(x_dot, gamma_dot, hold_s)
+
     def run_identification(self, axes: list[str], duration_s: float) -> dict:
         self.panels.ident_result.content = "Running… the fit appears here when the run ends."
         return self.client.identify(axes=list(axes), duration_s=float(duration_s))

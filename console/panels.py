@@ -16,6 +16,8 @@ from antiswing.console.plots import LivePlots, ResultPlots
 from antiswing.errors import AntiswingError
 
 MANEUVER_KINDS = ("translate", "rotate", "combined")
+JOG_REPEAT_HZ = 10.0
+JOG_HOLD_S = 0.3       # three repeats' worth: one lost request does not stutter the motion
 IDENT_AXES = {"x": ["x"], "gamma": ["gamma"], "x + gamma": ["x", "gamma"]}
 
 
@@ -74,6 +76,7 @@ class Panels:
         self.message = gui.add_markdown("")
         self._control_folder(gui)
         self._maneuver_folder(gui)
+        self._jog_folder(gui)
         self._identification_folder(gui)
         self._recordings_folder(gui)
         self._plots_panel(gui)
@@ -108,6 +111,27 @@ class Panels:
         return self.actions.run_maneuver(self.kind.value, self.distance.value,
                                          math.radians(self.slew.value), self.controller.value,
                                          self.friction.value)
+
+    def _jog_folder(self, gui) -> None:
+        """Hold-to-move: each press repeats a short jog; let go and the daemon stops the drive
+        when the last one runs out (JOG_HOLD_S), so a lost page never leaves it moving."""
+        with gui.add_folder("Jog", expand_by_default=False):
+            self.jog_speed = gui.add_number("Trolley speed [m/s]", 0.1, min=0.01, max=0.5,
+                                            step=0.01)
+            self.jog_rate = gui.add_number("Slew rate [deg/s]", 10.0, min=1.0, max=50.0,
+                                           step=1.0)
+            for label, sx, sg in (("Trolley out (+x)", 1, 0), ("Trolley in (−x)", -1, 0),
+                                  ("Slew left (+γ)", 0, 1), ("Slew right (−γ)", 0, -1)):
+                button = gui.add_button(label, hint="hold to move")
+                button.on_hold(lambda event, sx=sx, sg=sg: self._jog(sx, sg),
+                               callback_hz=JOG_REPEAT_HZ)
+
+    def _jog(self, sign_x: int, sign_gamma: int) -> None:
+        try:
+            self.actions.jog(sign_x * self.jog_speed.value,
+                             sign_gamma * math.radians(self.jog_rate.value), JOG_HOLD_S)
+        except AntiswingError as exc:   # no pop-up: a held button would raise ten a second
+            self.message.content = f"⚠ {exc}"
 
     def _identification_folder(self, gui) -> None:
         with gui.add_folder("Identification", expand_by_default=False):

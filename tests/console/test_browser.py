@@ -109,3 +109,29 @@ def test_an_operator_takes_control_and_runs_a_maneuver_by_clicks(page, fresh_dae
     wait_for(lambda: not daemon.status()["lease"]["held"], "the lease to be released")
     recordings = httpx.get(f"{daemon.url}/api/recordings", timeout=3).json()
     assert run["recording"] in {entry["name"] for entry in recordings}
+
+
+@pytest.mark.slow
+def test_a_held_jog_moves_the_trolley_and_letting_go_stops_it(page, fresh_daemon):
+    daemon = fresh_daemon
+    click(page, "Take control")
+    wait_for(lambda: daemon.status()["lease"]["held"], "the console to take the lease")
+    click(page, "Enable drives")
+    wait_for(lambda: daemon.status()["driver"]["state"] == "enabled", "the drives to enable")
+    page.get_by_text("Jog", exact=True).click()           # open the folder
+    button = page.get_by_role("button", name="Trolley in (−x)")
+    button.hover()
+    page.mouse.down()
+    try:
+        ref = wait_for(lambda: (daemon.status()["reference"] or {}).get("x_dot", 0) < 0 and
+                       daemon.status()["reference"], "the jog to drive the reference")
+        assert ref["x_dot"] == pytest.approx(-0.1)        # the field's default speed, inward
+    finally:
+        page.mouse.up()
+    # let go: the last jog runs out within its hold time and the reference stands still
+    wait_for(lambda: daemon.status()["reference"]["x_dot"] == 0.0, "the jog to stop", 3.0)
+    first = daemon.status()["reference"]["x"]
+    time.sleep(0.5)
+    assert daemon.status()["reference"]["x"] == first
+    click(page, "Release control")
+    wait_for(lambda: not daemon.status()["lease"]["held"], "the lease to be released")
