@@ -11,7 +11,7 @@ import timeit
 
 import numpy as np
 
-from antiswing.daemon.controllers import CONTROLLERS, make_controller
+from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
 from antiswing.daemon.damping import companion_roots, dominant, naive_damping_map, \
     pade_coefficients
 from antiswing.sim.params import paper_config
@@ -43,7 +43,7 @@ def bench_map(n: int = 100) -> None:
 
 def bench_updates() -> None:
     config = paper_config()
-    for name in CONTROLLERS + ("fuzzy+fc",):
+    for name in CONTROLLER_NAMES + ("fuzzy+fc",):
         base, fc = (name[:-3], True) if name.endswith("+fc") else (name, False)
         controller = make_controller(base, config, friction_compensation=fc)
         clock = [0.0]

@@ -11,7 +11,7 @@ import scipy.linalg
 from hypothesis import given, settings, strategies as st
 
 from antiswing.daemon import damping as d
-from antiswing.daemon.controllers import CONTROLLERS, make_controller
+from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
 from antiswing.errors import InputError
 from antiswing.sim.params import paper_config
 
@@ -96,7 +96,7 @@ def test_one_design_holds_for_every_cable_length_and_load_mass(length, mass):
 
 def test_registry_knows_every_name_and_builds_fresh_objects():
     config = paper_config()
-    for name in CONTROLLERS:
+    for name in CONTROLLER_NAMES:
         one, two = make_controller(name, config), make_controller(name, config)
         assert one is not two
         u = one.update(0.0, {"x": 0.5, "gamma": 0.0, "phi": 0.0, "theta": 0.0},
