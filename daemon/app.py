@@ -95,6 +95,12 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
         async def config() -> dict[str, Any]:
             return service.config.to_dict()
 
+        @app.post("/api/loop/reset-stats", dependencies=[Depends(operator)])
+        async def reset_stats() -> dict[str, Any]:
+            """Start the loop's timing statistics afresh (before a measurement)."""
+            service.loop.reset_stats()
+            return service.loop.stats()
+
         @app.post("/api/lease")
         async def take_lease(body: schemas.LeaseBody, authorization: str | None = Header(None),
                              x_lease: str | None = Header(None)) -> dict[str, Any]:

@@ -98,15 +98,16 @@ class ControlLoop:
                  on_error: Callable[[BaseException], Awaitable[None]] | None = None) -> None:
         self.step, self.clock, self.period = step, clock or RealClock(), period_s
         self.on_error = on_error
-        self.lateness = RunningStats()
-        self.jitter = RunningStats()
-        self.compute = RunningStats()
-        self.overruns = 0
-        self.missed_ticks = 0
+        self.reset_stats()
         self.errors = 0
         self.tick = 0
         self._stop = threading.Event()
         self.running = False
+
+    def reset_stats(self) -> None:
+        """Start the timing statistics afresh (e.g. after start-up, before a measurement)."""
+        self.lateness, self.jitter, self.compute = RunningStats(), RunningStats(), RunningStats()
+        self.overruns = self.missed_ticks = self.late_ticks = 0
 
     def stop(self) -> None:
         """Thread-safe: the loop finishes its current tick and returns."""
@@ -131,7 +132,10 @@ class ControlLoop:
             self.running = False
 
     def _measure_start(self, began: float, deadline: float, previous: float | None) -> None:
-        self.lateness.add(max(0.0, began - deadline))
+        lateness = max(0.0, began - deadline)
+        self.lateness.add(lateness)
+        if lateness > self.period:
+            self.late_ticks += 1
         if previous is not None:
             self.jitter.add(abs(began - previous - self.period))
 
@@ -160,6 +164,7 @@ class ControlLoop:
 
     def stats(self) -> dict:
         return {"period_ms": self.period * 1e3, "ticks": self.tick, "overruns": self.overruns,
-                "missed_ticks": self.missed_ticks, "errors": self.errors,
+                "missed_ticks": self.missed_ticks, "late_ticks": self.late_ticks,
+                "errors": self.errors,
                 "lateness_ms": self.lateness.summary(), "jitter_ms": self.jitter.summary(),
                 "compute_ms": self.compute.summary()}

@@ -94,3 +94,17 @@ def test_running_stats_p99_covers_the_recent_window_only():
     for _ in range(100):
         stats.add(0.0)
     assert stats.summary(scale=1)["p99"] == 0.0 and stats.max == 1.0
+
+
+def test_a_tick_started_more_than_a_period_late_is_counted_and_stats_reset():
+    class LateClock(ScriptedClock):
+        async def wait_until(self, deadline):
+            await super().wait_until(deadline)
+            if len(self.deadlines) == 3:
+                self.t += 0.012           # the OS woke the loop 12 ms late once
+
+    clock = LateClock([0.001] * 10)
+    loop = run_loop(clock, 6)
+    assert loop.late_ticks == 1 and loop.stats()["late_ticks"] == 1
+    loop.reset_stats()
+    assert loop.stats()["late_ticks"] == 0 and loop.stats()["lateness_ms"]["count"] == 0

@@ -1,0 +1,237 @@
+"""Benchmark of the daemon's 100 Hz beat under load, against bare timing loops in the same run.
+
+Baselines, each alone on the machine and in this run: a bare asyncio.sleep loop on absolute
+deadlines, and a thread that sleeps then spins the last half millisecond. Then `antiswing
+daemon` on the simulated crane (its own process, real uvicorn on 127.0.0.1) under 20 WebSocket
+clients at full rate (in 4 client processes, so that client-side decoding does not queue the
+frames it measures) plus 20 REST requests per second, while the asyncio baseline runs once more
+beside it, under the same machine load. Prints the daemon's p99 tick lateness and its ratio to
+both baselines (target <= 1.2), missed ticks (lateness over 10 ms; target 0), daemon CPU
+(target < 30 % of one core) and tick-to-client telemetry latency (target p99 < 15 ms).
+
+    .venv/bin/python bench/bench_daemon.py [--seconds 60] [--clients 20] [--rest-rate 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+PERIOD = 0.01
+CLIENT_PROCESSES = 4
+
+
+# --- bare timing loops --------------------------------------------------------------------------
+async def _asyncio_loop(seconds: float) -> np.ndarray:
+    start, late = time.perf_counter(), []
+    for k in range(1, int(seconds / PERIOD) + 1):
+        deadline = start + k * PERIOD
+        await asyncio.sleep(max(0.0, deadline - time.perf_counter()))
+        late.append(time.perf_counter() - deadline)
+    return np.array(late)
+
+
+def asyncio_baseline(seconds: float) -> np.ndarray:
+    return asyncio.run(_asyncio_loop(seconds))
+
+
+def spin_baseline(seconds: float, spin_s: float = 0.0005) -> np.ndarray:
+    late: list[float] = []
+
+    def body():
+        start = time.perf_counter()
+        for k in range(1, int(seconds / PERIOD) + 1):
+            deadline = start + k * PERIOD
+            remaining = deadline - time.perf_counter() - spin_s
+            if remaining > 0:
+                time.sleep(remaining)
+            while time.perf_counter() < deadline:
+                pass
+            late.append(time.perf_counter() - deadline)
+
+    thread = threading.Thread(target=body)
+    thread.start()
+    thread.join()
+    return np.array(late)
+
+
+# --- WebSocket clients (run in child processes) -------------------------------------------------
+async def _ws_client(url: str, start: float, end: float, latencies: list, counts: list) -> None:
+    import websockets
+
+    received = 0
+    async with websockets.connect(url, max_queue=None) as ws:
+        while time.time() < end:
+            frame = json.loads(await asyncio.wait_for(ws.recv(), 2.0))
+            now = time.time()
+            if "wall" in frame and start <= now < end:
+                latencies.append(now - frame["wall"])
+                received += 1
+    counts.append(received)
+
+
+async def _clients(url: str, n: int, start: float, end: float) -> dict:
+    latencies: list[float] = []
+    counts: list[int] = []
+    await asyncio.gather(*(_ws_client(url, start, end, latencies, counts) for _ in range(n)))
+    return {"latencies": latencies, "counts": counts}
+
+
+# --- the daemon under load ------------------------------------------------------------------------
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def start_daemon(workdir: Path) -> tuple[subprocess.Popen, str, dict]:
+    import httpx
+
+    from antiswing.daemon.server import free_port
+
+    port = free_port()
+    log = open(workdir / "daemon.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(port),
+                             "--data-dir", str(workdir / "data"),
+                             "--token-file", str(workdir / "token")],
+                            stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            httpx.get(url + "/api/status", timeout=1)
+            break
+        except httpx.TransportError:
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise SystemExit(f"daemon did not start; see {workdir / 'daemon.log'}")
+            time.sleep(0.2)
+    token = (workdir / "token").read_text().strip()
+    return proc, url, {"Authorization": f"Bearer {token}"}
+
+
+async def _rest(url: str, auth: dict, rate: float, end: float, statuses: list) -> None:
+    import httpx
+
+    async with httpx.AsyncClient(base_url=url, timeout=5) as client:
+        k, start = 0, time.perf_counter()
+        while time.time() < end:
+            if k % 4 == 3:   # every fourth request is a command through the control loop
+                r = await client.post("/api/jog", headers=auth,
+                                      json={"x_dot": 0.02 * (-1) ** (k // 4), "hold_s": 0.25})
+            else:
+                r = await client.get("/api/status")
+            statuses.append(r.status_code)
+            k += 1
+            await asyncio.sleep(max(0.0, start + k / rate - time.perf_counter()))
+
+
+def _spawn(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True)
+
+
+def run_daemon_under_load(seconds: float, clients: int, rest_rate: float) -> dict:
+    import httpx
+
+    with tempfile.TemporaryDirectory() as tmp:
+        proc, url, auth = start_daemon(Path(tmp))
+        try:
+            httpx.post(url + "/api/driver/enable", headers=auth).raise_for_status()
+            start = time.time() + 3.0             # time for every client to connect
+            end = start + seconds
+            ws_url = url.replace("http", "ws") + "/api/telemetry"
+            shares = [clients // CLIENT_PROCESSES + (i < clients % CLIENT_PROCESSES)
+                      for i in range(CLIENT_PROCESSES)]
+            children = [_spawn("--clients-only", ws_url, str(n), str(start), str(end))
+                        for n in shares if n]
+            time.sleep(max(0.0, start - time.time()))
+            httpx.post(url + "/api/loop/reset-stats", headers=auth).raise_for_status()
+            beside = _spawn("--baseline-only", "--seconds", str(seconds))
+            cpu0, t0 = cpu_seconds(proc.pid), time.monotonic()
+            statuses: list[int] = []
+            asyncio.run(_rest(url, auth, rest_rate, end, statuses))
+            cpu = (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - t0)
+            loop = httpx.get(url + "/api/status").json()["loop"]
+            results = [json.loads(child.communicate()[0]) for child in children]
+            baseline = json.loads(beside.communicate()[0])
+        finally:
+            proc.terminate()
+            proc.wait(20)
+    return {"latencies": np.concatenate([r["latencies"] for r in results]),
+            "counts": sum((r["counts"] for r in results), []), "statuses": statuses,
+            "loop": loop, "cpu": cpu, "baseline_under_load": baseline}
+
+
+# --- report -----------------------------------------------------------------------------------------
+def machine() -> str:
+    model = next((line.split(":", 1)[1].strip() for line in
+                  Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
+                 platform.processor())
+    return (f"{os.cpu_count()} cores, {model}, Python {platform.python_version()}, "
+            f"load average {os.getloadavg()[0]:.2f}")
+
+
+def ms(values, q: float) -> float:
+    return float(np.percentile(values, q)) * 1e3 if len(values) else float("nan")
+
+
+def report(args, base: np.ndarray, spin: np.ndarray, r: dict) -> None:
+    print(f"baseline asyncio.sleep loop, alone: p50 {ms(base, 50):.3f} ms, "
+          f"p99 {ms(base, 99):.3f} ms, max {base.max() * 1e3:.2f} ms")
+    print(f"baseline thread sleep+spin 0.5 ms, alone: p50 {ms(spin, 50):.3f} ms, "
+          f"p99 {ms(spin, 99):.3f} ms, max {spin.max() * 1e3:.2f} ms")
+    loop, beside = r["loop"], r["baseline_under_load"]
+    late = loop["lateness_ms"]
+    print(f"daemon under {args.clients} WebSocket clients + {args.rest_rate:g} REST/s for "
+          f"{args.seconds:g} s ({late['count']} ticks measured):")
+    print(f"  tick lateness: p99 {late['p99']:.3f} ms, mean {late['mean']:.3f} ms, max "
+          f"{late['max']:.2f} ms; ratio of p99 to the asyncio baseline alone "
+          f"{late['p99'] / ms(base, 99):.2f} (target <= 1.2)")
+    print(f"  asyncio baseline run beside it under the same load: p99 {beside['p99']:.3f} ms, "
+          f"max {beside['max']:.2f} ms; ratio {late['p99'] / beside['p99']:.2f}")
+    print(f"  compute per tick: p99 {loop['compute_ms']['p99']:.3f} ms; overruns "
+          f"{loop['overruns']}; missed ticks (started > 10 ms late) {loop['late_ticks']}, "
+          f"deadlines skipped {loop['missed_ticks']} (target 0)")
+    print(f"  daemon CPU: {r['cpu'] * 100:.1f} % of one core (target < 30 %)")
+    lat, rates = r["latencies"], np.array(r["counts"]) / args.seconds
+    print(f"  telemetry tick-to-client latency: p50 {ms(lat, 50):.2f} ms, p99 {ms(lat, 99):.2f} "
+          f"ms, max {lat.max() * 1e3:.1f} ms (target p99 < 15 ms); per-client rate "
+          f"{rates.min():.1f}-{rates.max():.1f} Hz")
+    errors = sum(1 for s in r["statuses"] if s >= 500)
+    print(f"  REST: {len(r['statuses'])} requests, {errors} server errors")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="each phase (default 60)")
+    parser.add_argument("--clients", type=int, default=20)
+    parser.add_argument("--rest-rate", type=float, default=20.0, help="REST requests per second")
+    parser.add_argument("--baseline-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--clients-only", nargs=4, metavar=("URL", "N", "START", "END"),
+                        help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.baseline_only:
+        late = asyncio_baseline(args.seconds)
+        print(json.dumps({"p99": ms(late, 99), "p50": ms(late, 50), "max": late.max() * 1e3}))
+        return
+    if args.clients_only:
+        url, n, start, end = args.clients_only
+        print(json.dumps(asyncio.run(_clients(url, int(n), float(start), float(end)))))
+        return
+    print(f"machine: {machine()}")
+    base = asyncio_baseline(args.seconds)
+    spin = spin_baseline(args.seconds)
+    report(args, base, spin, run_daemon_under_load(args.seconds, args.clients, args.rest_rate))
+
+
+if __name__ == "__main__":
+    main()
