@@ -22,6 +22,8 @@ COMMANDS = (
     "antiswing.commands.console",
     "antiswing.commands.up",
     "antiswing.commands.paper",
+    "antiswing.commands.model",
+    "antiswing.commands.identify",
 )
 
 

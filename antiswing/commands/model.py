@@ -1,0 +1,143 @@
+"""`antiswing model compare|diagnose|fit|effects`: the model workbench on a recording."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from antiswing.cli import UsageError, print_json
+
+ACTIONS = ("compare", "diagnose", "fit", "effects")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "model", help="compare the model with a recording, find what is missing, fit it",
+        description="The model workbench: `compare` predicts each channel from the measured "
+                    "inputs over a horizon; `diagnose` adds residual analysis and ranks the "
+                    "effects of the vocabulary by how much error they remove on held-out "
+                    "data; `fit` fits the listed effects and shows the error ladder; "
+                    "`effects` lists the vocabulary.")
+    parser.add_argument("action", choices=ACTIONS)
+    parser.add_argument("recording", nargs="?", type=Path, metavar="REC.csv",
+                        help="recording (CONTRACTS §2); its sidecar gives the crane parameters")
+    parser.add_argument("--model", default="", metavar="LIST",
+                        help="effects to add to the base model, NAME[:AXIS],... (fitted)")
+    parser.add_argument("--config", type=Path, default=None, metavar="P.json",
+                        help="crane parameter file; defaults to the recording's sidecar")
+    parser.add_argument("--horizon", type=float, default=None, metavar="S",
+                        help="prediction horizon in seconds (default 1.0: half a swing period)")
+    parser.add_argument("--plots", type=Path, default=None, metavar="DIR",
+                        help="also write pictures (PNG) into DIR")
+    parser.add_argument("--json", action="store_true", help="print one JSON document")
+    parser.set_defaults(func=run)
+
+
+def _progress(message: str) -> None:
+    print(f"antiswing model: {message}", file=sys.stderr, flush=True)
+
+
+def _horizon(args) -> float:
+    from antiswing.ident.predict import DEFAULT_HORIZON_S
+
+    horizon = DEFAULT_HORIZON_S if args.horizon is None else args.horizon
+    if not (math.isfinite(horizon) and horizon > 0):
+        raise UsageError(f"--horizon must be a positive number of seconds, got {horizon}")
+    return horizon
+
+
+def run(args: argparse.Namespace) -> int:
+    from antiswing.ident import series as series_mod
+    from antiswing.ident import workbench
+    from antiswing.sim.params import load_config
+
+    if args.action == "effects":
+        return _effects(args)
+    if args.recording is None:
+        raise UsageError(f"model {args.action} needs a recording REC.csv")
+    if args.action == "fit" and not args.model.strip():
+        raise UsageError("model fit needs --model LIST (the effects to fit)")
+    horizon = _horizon(args)
+    specs = workbench.model_specs(args.model)
+    config = load_config(args.config) if args.config else None
+    series = series_mod.load(args.recording, config)
+    if horizon * 2 > series.duration:
+        raise UsageError(f"--horizon {horizon:g} s leaves fewer than two windows in "
+                         f"{series.duration:.1f} s of recording")
+    operation = {"compare": workbench.compare, "diagnose": workbench.diagnose,
+                 "fit": workbench.fit_document}[args.action]
+    document = operation(series, specs, horizon, _progress)
+    if args.plots:
+        document["plots"] = [str(p) for p in _plots(args, series, specs, document)]
+    if args.json:
+        print_json(document)
+    else:
+        print(_summary(args.action, document))
+    return 0
+
+
+def _plots(args, series, specs, document) -> list[Path]:
+    from antiswing.ident import plots
+    from antiswing.sim.crane_model import CraneModel
+
+    model = CraneModel.from_config(series.config)
+    if "params" in document and specs:
+        values = {name: entry["value"] for name, entry in document["params"].items()}
+        model = model.with_effects([_with_fitted(spec, values) for spec in specs])
+    out = [plots.compare_figure(series, model, document["horizon_s"],
+                                args.plots / f"{args.action}_prediction.png")]
+    if args.action == "diagnose":
+        out.append(plots.residual_figure(document, args.plots / "diagnose_residuals.png"))
+        out.append(plots.candidates_figure(document, args.plots / "diagnose_candidates.png"))
+    if args.action == "fit":
+        out.append(plots.ladder_figure(document["ladder"], args.plots / "fit_ladder.png"))
+    return out
+
+
+def _with_fitted(spec, values: dict):
+    prefix = spec.label + "."
+    return spec.with_values({k[len(prefix):]: v for k, v in values.items()
+                             if k.startswith(prefix)})
+
+
+def _fits(fit_percent: dict) -> str:
+    return "  ".join(f"{c} {v:6.2f} %" for c, v in fit_percent.items())
+
+
+def _summary(action: str, doc: dict) -> str:
+    lines = [f"model: base{''.join('+' + m for m in doc['model'])}   horizon {doc['horizon_s']:g} s"]
+    lines.append(f"fit percent   {_fits(doc['fit_percent'])}")
+    if "free_run" in doc:
+        lines.append(f"free run      {_fits(doc['free_run']['fit_percent'])}")
+    for name, entry in doc.get("params", {}).items():
+        stderr = entry["stderr"]
+        lines.append(f"  {name} = {entry['value']:.5g}" + (f" ± {stderr:.2g}" if stderr else ""))
+    if action == "diagnose":
+        lines.append("candidates (held-out error reduction):")
+        for c in doc["candidates"][:8]:
+            label = c["effect"] + (f":{c['axis']}" if c["axis"] else "")
+            mark = "*" if c["significant"] else " "
+            lines.append(f" {mark} {label:34s} {100 * c['error_reduction']:7.1f} %")
+        lines.append(doc["verdict"])
+    if action == "fit":
+        lines.append("error ladder (held-out):")
+        for step in doc["ladder"]:
+            name = "+".join(step["model"]) or "base"
+            lines.append(f"  {name:40s} {_fits(step['fit_percent'])}")
+    return "\n".join(lines)
+
+
+def _effects(args) -> int:
+    from antiswing.sim.effects import registry
+
+    described = [effect.describe() for effect in registry().values()]
+    if args.json:
+        print_json({"effects": described})
+        return 0
+    for entry in described:
+        axes = ",".join(entry["axes"]) or "-"
+        params = ", ".join(f"{p['name']} [{p['unit']}]" for p in entry["params"])
+        print(f"{entry['effect']:28s} {axes:18s} {params}\n    {entry['physics']}")
+    return 0

@@ -1,0 +1,93 @@
+"""Pictures of the workbench's documents: prediction vs measurement, residual shapes, the ladder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from antiswing.ident.predict import predict_windows, windows
+from antiswing.ident.series import CHANNELS, Series
+from antiswing.sim.crane_model import CraneModel
+
+UNITS = {"x": "m", "gamma": "rad", "phi": "rad", "theta": "rad"}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: no display on a lab PC's daemon or in CI
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def compare_figure(series: Series, model: CraneModel, horizon_s: float, path: Path) -> Path:
+    """Measured channels with the horizon predictions over them, one panel per channel."""
+    plt = _pyplot()
+    wins = windows(series, horizon_s)
+    pred = predict_windows(series, [model], wins)[0]
+    fig, axes = plt.subplots(len(CHANNELS), 1, figsize=(10, 9), sharex=True)
+    idx = wins.samples()
+    for c, (ax, name) in enumerate(zip(axes, CHANNELS)):
+        ax.plot(series.t, series.y[:, c], color="0.6", lw=1.0, label="measured")
+        for w in range(len(wins.starts)):
+            ax.plot(series.t[idx[w]], pred[w, :, c], color="C0", lw=0.9,
+                    label="predicted" if w == 0 else None)
+        ax.set_ylabel(f"{name} [{UNITS[name]}]")
+    axes[0].legend(loc="upper right")
+    axes[0].set_title(f"model {'+'.join(model.labels) or 'base'}: {horizon_s:g} s horizon")
+    axes[-1].set_xlabel("t [s]")
+    return _save(fig, path)
+
+
+def residual_figure(document: dict, path: Path) -> Path:
+    """Residual drive force and swing residual against the states (diagnose's shapes)."""
+    plt = _pyplot()
+    shapes = document["residuals"]["against_states"]
+    fig, axes = plt.subplots(2, 4, figsize=(14, 6))
+    for ax, (name, curve) in zip(axes.ravel(), shapes.items()):
+        ax.plot(curve["at"], curve["mean"], "o-", ms=3)
+        ax.axhline(0.0, color="0.7", lw=0.8)
+        ax.set_title(name, fontsize=9)
+    fig.suptitle("residual against the states (what the model misses)")
+    return _save(fig, path)
+
+
+def candidates_figure(document: dict, path: Path) -> Path:
+    """Held-out error reduction of every candidate, significant ones highlighted."""
+    plt = _pyplot()
+    cands = document["candidates"]
+    labels = [c["effect"] + (f":{c['axis']}" if c["axis"] else "") for c in cands]
+    values = [100 * max(c["error_reduction"], -1.0) for c in cands]
+    colors = ["C3" if c["significant"] else "0.6" for c in cands]
+    fig, ax = plt.subplots(figsize=(9, 0.3 * len(cands) + 1.5))
+    y = np.arange(len(cands))[::-1]
+    ax.barh(y, values, color=colors)
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xlabel("held-out error reduction [%] (red: significant)")
+    return _save(fig, path)
+
+
+def ladder_figure(ladder: list[dict], path: Path) -> Path:
+    """Fit percent per channel at each step of the error ladder."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    steps = ["base"] + [f"+{step['model'][-1]}" for step in ladder[1:]]
+    for name in CHANNELS:
+        ax.plot(steps, [step["fit_percent"][name] for step in ladder], "o-", label=name)
+    ax.set_ylabel("fit percent, held-out [%]")
+    ax.set_title("error ladder")
+    ax.legend()
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
