@@ -16,7 +16,7 @@ from antiswing.sim.effects import parse_effects
 from antiswing.sim.params import load_config
 
 MANEUVERS = ("translate", "rotate", "combined")
-CONTROLLERS = ("none", "pd", "delay", "delay2", "fuzzy")
+CONTROLLERS = ("none", "pd", "delay", "delay2", "fuzzy", "swing_pd")
 
 
 def register(subparsers) -> None:
