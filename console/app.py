@@ -187,8 +187,9 @@ class Console:
         return self.client.jog(x_dot, gamma_dot, hold_s)
 
     def run_identification(self, axes: list[str], duration_s: float) -> dict:
+        run = self.client.identify(axes=list(axes), duration_s=float(duration_s))
         self.panels.ident_result.content = "Running… the fit appears here when the run ends."
-        return self.client.identify(axes=list(axes), duration_s=float(duration_s))
+        return run
 
     def refresh_recordings(self) -> list[str]:
         names = [entry["name"] for entry in self.client.recordings()]
