@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -91,5 +92,24 @@ def test_up_serves_daemon_and_console_and_the_daemon_never_outlives_it(tmp_path,
         proc.send_signal(how)
         assert proc.wait(20) == (0 if how == signal.SIGTERM else -signal.SIGKILL)
         assert _gone(f"{api}/api/status")    # even a killed `up` takes its daemon along
+    finally:
+        stop_process(proc)
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_up_ends_with_an_error_when_its_daemon_dies(tmp_path):
+    api_port, console_port = free_port(), free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "up", "--api-port",
+                             str(api_port), "--port", str(console_port)],
+                            env=isolated_env(tmp_path), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _read_until(proc, "antiswing console:")
+        children = open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()
+        assert len(children) == 1
+        os.kill(int(children[0]), signal.SIGKILL)
+        assert proc.wait(20) == 1
+        assert "the daemon exited" in proc.stderr.read()
     finally:
         stop_process(proc)
