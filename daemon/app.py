@@ -153,14 +153,19 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
 
         @app.put("/api/controller", dependencies=[Depends(operator)])
         async def set_controller(body: schemas.ControllerBody) -> dict[str, Any]:
-            return await service.call(service.cmd_controller, body.name, body.params)
+            # built in a worker thread: designing a delay or fuzzy law must not stall the tick
+            controller = await asyncio.to_thread(service.build_controller, body.name, body.params)
+            return await service.call(service.cmd_controller, body.name, body.params, controller)
 
         @app.put("/api/crane", dependencies=[Depends(operator)])
         async def set_crane(body: schemas.CraneBody) -> dict[str, Any]:
             changes = body.model_dump(exclude_none=True)
             if not changes:
                 raise InputError("body: give cable_length_m and/or load_mass_kg")
-            return await service.call(service.cmd_crane, changes)
+            config = service.config.replace_crane(**changes)
+            controller = await asyncio.to_thread(service.build_controller, service.controller_name,
+                                                 service.controller_params, config)
+            return await service.call(service.cmd_crane, config, controller)
 
     def routes_recordings() -> None:
         @app.get("/api/recordings", dependencies=[Depends(reader)])

@@ -8,7 +8,7 @@ a laboratory crane; the soft travel limits of the config are checked when a moti
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -68,11 +68,18 @@ class StopBody(Body):
     reason: Annotated[str, Field(max_length=200)] = "operator"
 
 
+# A controller parameter: a number, a switch (friction_compensation) or a fuzzy rule table.
+ParamValue = Union[Annotated[float, Field(allow_inf_nan=False)], bool,
+                   Annotated[list[Annotated[list[Annotated[str, Field(max_length=4)]],
+                                            Field(max_length=7)]], Field(max_length=7)]]
+
+
 class ControllerBody(Body):
+    """A controller of daemon/controllers.py by name, with its parameters (docs/controllers.md)."""
+
     name: Annotated[str, Field(min_length=1, max_length=40)]
-    params: dict[Annotated[str, Field(max_length=40)],
-                 Annotated[float, Field(allow_inf_nan=False)]] = Field(default_factory=dict,
-                                                                       max_length=32)
+    params: dict[Annotated[str, Field(max_length=40)], ParamValue] = Field(
+        default_factory=dict, max_length=32)
 
 
 class CraneBody(Body):

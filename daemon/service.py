@@ -21,6 +21,7 @@ from typing import Any, Callable
 
 from antiswing import __version__
 from antiswing.daemon import planning
+from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
 from antiswing.daemon.loop import PERIOD_S, ControlLoop
 from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
 from antiswing.daemon.recorder import Recorder
@@ -37,16 +38,6 @@ COMMAND_TIMEOUT_S = 2.0
 JOG_HOLD_MAX_S = 1.0
 
 
-def controller_factory():
-    """daemon.controllers.make_controller when that library is installed, else the built-in PD."""
-    try:
-        from antiswing.daemon import controllers
-        return controllers.make_controller, tuple(controllers.CONTROLLERS)
-    except (ImportError, AttributeError):
-        from antiswing.daemon import pd
-        return pd.make_controller, pd.CONTROLLERS
-
-
 class CraneService:
     def __init__(self, driver: Driver, config: CraneConfig, data_dir: str | Path, *,
                  clock=None, period_s: float = PERIOD_S, controller: str = "pd",
@@ -57,9 +48,8 @@ class CraneService:
         self.telemetry = TelemetryHub(rate_hz=1.0 / period_s)
         self.runs = RunBook(self.recorder)
         self.loop = ControlLoop(self._tick, clock, period_s, on_error=self._on_tick_error)
-        self._make_controller, self.controller_names = controller_factory()
         self.controller_name, self.controller_params = controller, dict(controller_params or {})
-        self.controller = self._make_controller(controller, config, **self.controller_params)
+        self.controller = self.build_controller(controller, self.controller_params)
         self._commands: collections.deque = collections.deque()
         self.motion = None
         self.motion_t0 = 0.0
@@ -287,22 +277,28 @@ class CraneService:
                              sample.t)
         return {"mode": "jog", "x_dot": x_dot, "gamma_dot": gamma_dot, "hold_s": hold_s}
 
-    def cmd_controller(self, name: str, params: dict[str, float]) -> dict:
+    def build_controller(self, name: str, params: dict[str, Any],
+                         config: CraneConfig | None = None):
+        """A new controller object; call it off the control loop (designing a delay or fuzzy
+        law takes about a second the first time)."""
+        if name not in CONTROLLER_NAMES:
+            raise InputError(f"name: unknown controller {name!r} (available: "
+                             f"{', '.join(CONTROLLER_NAMES)})")
+        return make_controller(name, config or self.config, **params)
+
+    def cmd_controller(self, name: str, params: dict[str, Any], controller) -> dict:
+        """Switch to a controller built by build_controller()."""
         if self.runs.active is not None:
             raise ConflictError("cannot change the controller while a run is in progress")
-        if name not in self.controller_names:
-            raise InputError(f"name: unknown controller {name!r} (available: "
-                             f"{', '.join(self.controller_names)})")
-        self.controller = self._make_controller(name, self.config, **params)
+        self.controller = controller
         self.controller_name, self.controller_params = name, dict(params)
-        self.motion = None
+        self.motion = None   # hold where the crane is, under the new law
         return self.describe_controller()
 
-    def cmd_crane(self, changes: dict[str, float]) -> dict:
+    def cmd_crane(self, config: CraneConfig, controller) -> dict:
+        """Switch to new crane parameters and the controller built for them."""
         if self.runs.active is not None:
             raise ConflictError("cannot change the crane parameters while a run is in progress")
-        config = self.config.replace_crane(**changes)
-        controller = self._make_controller(self.controller_name, config, **self.controller_params)
         self.config, self.controller = config, controller
         self.driver.reconfigure(config)
         self.motion = None
@@ -324,7 +320,7 @@ class CraneService:
 
     def describe_controller(self) -> dict:
         return {"name": self.controller_name, "params": self.controller_params,
-                "available": list(self.controller_names)}
+                "available": list(CONTROLLER_NAMES)}
 
     def status(self) -> dict:
         s = self.last_sample

@@ -11,6 +11,8 @@ from antiswing.sim.recording import read_recording
 from daemon_harness import AUTH, TOKEN, api, frames, make_service, ticks, until
 
 PERIOD = 2 * math.pi * math.sqrt(0.9 / 9.81)   # swing period of the default 0.9 m cable
+KP_SI = 100.0 / PERIOD ** 2                     # the paper's PD gain Kp = 100 (normalised) in V/m
+COULOMB_X = 0.9                                 # V, trolley friction of the default config
 
 
 def run(coro):
@@ -28,6 +30,9 @@ def test_maneuver_from_rest_completes_is_recorded_and_streamed(tmp_path):
     async def scenario():
         async with api(service) as client:
             await enable(client)
+            chosen = await client.put("/api/controller", headers=AUTH, json={
+                "name": "pd", "params": {"friction_compensation": True}})
+            assert chosen.status_code == 200, chosen.text
             sub = service.telemetry.subscribe(maxlen=100_000)
             response = await client.post("/api/maneuver", headers=AUTH,
                                          json={"kind": "translate", "x_m": 0.4})
@@ -45,10 +50,11 @@ def test_maneuver_from_rest_completes_is_recorded_and_streamed(tmp_path):
     assert rec.t[-1] - rec.t[0] == pytest.approx(4 * PERIOD, abs=0.02)
     np.testing.assert_allclose(np.diff(rec.t), 0.01, atol=1e-9)
     assert rec["x_ref"][0] == pytest.approx(0.3, abs=1e-3) and rec["x_ref"][-1] == pytest.approx(0.7)
-    # PD with 0.9 V of Coulomb friction: the steady-state error is below Fc/Kp = 9 mm
-    assert abs(rec["x"][-1] - 0.7) < 0.009
+    # friction compensation removes most of the PD's friction band Fc/Kp (33 mm)
+    assert abs(rec["x"][-1] - 0.7) < 0.2 * COULOMB_X / KP_SI
+    assert rec.meta["controller"] == {"name": "pd", "params": {"friction_compensation": True}}
     assert rec.config.crane.cable_length_m == 0.9
-    assert rec.meta["controller"]["name"] == "pd" and rec.meta["kind"] == "translate"
+    assert rec.meta["kind"] == "translate"
     seqs = [f["seq"] for f in got]
     assert dropped == 0 and seqs == list(range(seqs[0], seqs[0] + len(seqs)))
     recorded = set(rec["seq"].astype(int))
@@ -210,7 +216,8 @@ def test_jog_stops_by_itself_when_not_renewed(tmp_path):
     assert 29 <= len(moving) <= 31                    # 0.3 s of 0.2 m/s, then nothing
     x_ref = [f["x_ref"] for f in got]
     assert x_ref[-1] - x_ref[0] == pytest.approx(0.06, abs=0.003)
-    assert got[-1]["x"] == pytest.approx(x_ref[-1], abs=0.009)
+    # a PD alone stops where friction holds it: within Fc/Kp of the reference
+    assert got[-1]["x"] == pytest.approx(x_ref[-1], abs=COULOMB_X / KP_SI)
 
 
 def test_crane_update_reaches_the_plant_and_is_refused_during_a_run(tmp_path):
@@ -247,9 +254,11 @@ def test_identification_follows_the_papers_excitation(tmp_path):
 
     rec = read_recording(tmp_path / f"{run(scenario())}.csv")
     t = rec.t - rec.meta["start_t"]                   # motion time of each sample
+    during = t <= 6.0 + 1e-9
     x0 = rec.meta["start"]["x"]
     expected = 0.6 * (-0.4 * np.sin(2 * np.pi * t / 3) + 0.3 * np.sin(2 * np.pi * t / 4))  # (39)
-    np.testing.assert_allclose(rec["x_ref"], x0 + expected, atol=1e-9)
+    np.testing.assert_allclose(rec["x_ref"][during], x0 + expected[during], atol=1e-9)
+    assert rec["x_ref"][-1] == pytest.approx(x0)       # the shape ends where it began
     assert np.ptp(rec["x"]) > 0.4                     # the trolley really followed it
     assert rec.meta["kind"] == "identification"
 
