@@ -10,6 +10,7 @@ from __future__ import annotations
 import collections
 import itertools
 import logging
+import math
 import threading
 import time
 from typing import Any, Mapping
@@ -20,6 +21,17 @@ from antiswing.sim.params import CraneConfig
 
 log = logging.getLogger("antiswing.daemon.runs")
 _IDS = itertools.count(1)
+
+
+def _finite_or_none(value):
+    """JSON has no NaN: a fit's undetermined standard error is reported as null."""
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 class Run:
@@ -71,20 +83,18 @@ class RunBook:
         log.warning("%s run %d aborted: %s", run.kind, run.id, reason)
 
     def _fit(self, run: Run) -> None:
-        """Least-squares friction estimate (ident/) of each excited axis."""
+        """The paper's least-squares friction estimate (ident/friction_ls.py) of each excited
+        axis, once the recording is on disk."""
+        from antiswing.ident import friction_ls, series
+
         self.recorder.wait()
         try:
-            from antiswing.ident import friction
-        except ImportError:
-            run.result = {"fit": None, "note": "friction identification is not installed; run "
-                          f"`antiswing identify friction {run.recording}.csv` later"}
-            return
-        path = self.recorder.path_of(run.recording)
-        try:
-            run.result = {axis: friction.identify_recording(path, axis=axis)
-                          for axis in run.request.get("axes") or ("x",)}
+            data = series.load(self.recorder.path_of(run.recording))
+            run.result = _finite_or_none({axis: friction_ls.identify(data, axis)
+                                          for axis in run.request.get("axes") or ("x",)})
         except (AntiswingError, OSError, ValueError) as exc:
-            run.result = {"fit": None, "error": str(exc)}
+            run.result = {"error": str(exc)}
+            log.warning("friction fit of run %d failed: %s", run.id, exc)
 
     def describe(self) -> dict[str, Any]:
         last = self.history[-1] if self.history else None

@@ -289,3 +289,26 @@ def test_recordings_list_download_delete(tmp_path):
     assert missing.status_code == 404 and "nope" in missing.json()["error"]
     assert unauth.status_code == 401
     assert deleted.status_code == 200 and after == []
+
+
+def test_identification_run_ends_with_the_friction_fit(tmp_path):
+    service = make_service(tmp_path, start={"x": 0.6})
+
+    async def scenario():
+        async with api(service) as client:
+            await enable(client)
+            await client.post("/api/identify", headers=AUTH, json={"axes": ["x"]})
+            await until(lambda: service.runs.active is None, service)
+            run_ = service.runs.history[-1]
+            for _ in range(500):                      # the fit runs in a worker thread
+                if run_.result is not None:
+                    break
+                await asyncio.sleep(0.01)
+            return (await client.get("/api/status")).json()["run"]["last"]
+
+    last = run(scenario())
+    fit = last["result"]["x"]["params"]
+    # the default config's trolley friction: 0.9 V Coulomb, 1.5 V s/m viscous, both directions
+    assert fit["coulomb_pos_v"] == pytest.approx(0.9, rel=0.3)
+    assert fit["coulomb_neg_v"] == pytest.approx(0.9, rel=0.3)
+    assert fit["viscous_pos_vs"] == pytest.approx(1.5, rel=0.3)
