@@ -32,7 +32,7 @@ PERIOD = 0.01
 CLIENT_PROCESSES = 4
 
 
-# --- bare timing loops --------------------------------------------------------------------------
+# --- bare timing loops ------------------------------------------------------------------------
 async def _asyncio_loop(seconds: float) -> np.ndarray:
     start, late = time.perf_counter(), []
     for k in range(1, int(seconds / PERIOD) + 1):
@@ -66,7 +66,7 @@ def spin_baseline(seconds: float, spin_s: float = 0.0005) -> np.ndarray:
     return np.array(late)
 
 
-# --- WebSocket clients (run in child processes) -------------------------------------------------
+# --- WebSocket clients (run in child processes) -----------------------------------------------
 async def _ws_client(url: str, start: float, end: float, latencies: list, counts: list) -> None:
     import websockets
 
@@ -88,7 +88,7 @@ async def _clients(url: str, n: int, start: float, end: float) -> dict:
     return {"latencies": latencies, "counts": counts}
 
 
-# --- the daemon under load ------------------------------------------------------------------------
+# --- the daemon under load --------------------------------------------------------------------
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -171,7 +171,7 @@ def run_daemon_under_load(seconds: float, clients: int, rest_rate: float) -> dic
             "loop": loop, "cpu": cpu, "baseline_under_load": baseline}
 
 
-# --- report -----------------------------------------------------------------------------------------
+# --- report -----------------------------------------------------------------------------------
 def machine() -> str:
     model = next((line.split(":", 1)[1].strip() for line in
                   Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),

@@ -29,7 +29,7 @@ PERIOD_S = 0.01
 
 
 class RealClock:
-    """Wall-clock pacing: asyncio sleep, then nanosleep to `spin_s` before the deadline, then spin."""
+    """Wall-clock pacing: asyncio sleep, nanosleep to `spin_s` before the deadline, then spin."""
 
     def __init__(self, coarse_margin_s: float = 0.002, spin_s: float = 0.0002) -> None:
         self.coarse_margin_s, self.spin_s = coarse_margin_s, spin_s

@@ -23,12 +23,12 @@ log = logging.getLogger("antiswing.daemon.runs")
 _IDS = itertools.count(1)
 
 
-def _finite_or_none(value):
+def json_safe(value):
     """JSON has no NaN: a fit's undetermined standard error is reported as null."""
     if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
+        return [json_safe(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -90,7 +90,7 @@ class RunBook:
         self.recorder.wait()
         try:
             data = series.load(self.recorder.path_of(run.recording))
-            run.result = _finite_or_none({axis: friction_ls.identify(data, axis)
+            run.result = json_safe({axis: friction_ls.identify(data, axis)
                                           for axis in run.request.get("axes") or ("x",)})
         except (AntiswingError, OSError, ValueError) as exc:
             run.result = {"error": str(exc)}

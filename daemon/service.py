@@ -1,5 +1,4 @@
-"""The crane service: one tick of read → safety → control → write → publish → record, and the
-commands that change what the tick does.
+"""The crane service: the tick (read, safety, control, write, publish, record) and its commands.
 
 All state the tick uses is owned by the control loop's thread. Commands from the web side are
 closures queued with `call()` and executed at the start of the next tick, so they never race
@@ -25,7 +24,7 @@ from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
 from antiswing.daemon.loop import PERIOD_S, ControlLoop
 from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
 from antiswing.daemon.recorder import Recorder
-from antiswing.daemon.runs import RunBook
+from antiswing.daemon.runs import RunBook, json_safe
 from antiswing.daemon.safety import Safety, StopKind
 from antiswing.daemon.telemetry import TelemetryHub
 from antiswing.drivers.base import Driver, DriverState, Sample
@@ -187,7 +186,7 @@ class CraneService:
                "gamma_ref_dot": ref.gamma_dot if ref else nan,
                "flags": float(int(sample.flags)), "seq": float(self.seq)}
         self.recorder.add(row)
-        frame = {k: (None if isinstance(v, float) and math.isnan(v) else v)
+        frame = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                  for k, v in row.items()}
         frame.update(seq=self.seq, flags=int(sample.flags), wall=time.time(), mode=self.mode,
                      stop=self.safety.kind.value if self.safety.kind else None)
@@ -323,8 +322,9 @@ class CraneService:
                 "available": list(CONTROLLER_NAMES)}
 
     def status(self) -> dict:
+        """Everything a client may want to show; non-finite numbers become null (JSON)."""
         s = self.last_sample
-        return {
+        return json_safe({
             "mode": self.mode,
             "driver": {"name": self.driver.name, "state": self.driver.state.value,
                        "fault": self.driver.fault_reason or None},
@@ -342,5 +342,6 @@ class CraneService:
             "telemetry": self.telemetry.describe(),
             "crane": self.config.crane.to_dict(),
             "limits": dict(zip(("x_min_m", "x_max_m", "gamma_min_rad", "gamma_max_rad"),
-                               self.safety.bounds()), swing_max_rad=self.config.limits.swing_max_rad),
-        }
+                               self.safety.bounds()),
+                           swing_max_rad=self.config.limits.swing_max_rad),
+        })

@@ -49,7 +49,8 @@ def test_maneuver_from_rest_completes_is_recorded_and_streamed(tmp_path):
     # the paper's translation (43): Δt = T/2, tf = T, then 3T of settling recorded
     assert rec.t[-1] - rec.t[0] == pytest.approx(4 * PERIOD, abs=0.02)
     np.testing.assert_allclose(np.diff(rec.t), 0.01, atol=1e-9)
-    assert rec["x_ref"][0] == pytest.approx(0.3, abs=1e-3) and rec["x_ref"][-1] == pytest.approx(0.7)
+    assert rec["x_ref"][0] == pytest.approx(0.3, abs=1e-3)
+    assert rec["x_ref"][-1] == pytest.approx(0.7)
     # friction compensation removes most of the PD's friction band Fc/Kp (33 mm)
     assert abs(rec["x"][-1] - 0.7) < 0.2 * COULOMB_X / KP_SI
     assert rec.meta["controller"] == {"name": "pd", "params": {"friction_compensation": True}}

@@ -14,7 +14,8 @@ pytestmark = pytest.mark.integration
 
 # The schema comes from an app that is built but not served (cheap at collection time); the
 # requests go to a real daemon on loopback, started once for the module.
-schema = schemathesis.openapi.from_dict(create_app(make_service("unused-data-dir"), TOKEN).openapi())
+_app = create_app(make_service("unused-data-dir"), TOKEN)
+schema = schemathesis.openapi.from_dict(_app.openapi())
 
 
 @pytest.fixture(scope="module")
