@@ -24,6 +24,7 @@ from scipy.stats import f as f_dist
 
 from antiswing.ident import evidence
 from antiswing.ident.fitting import fit, informative
+from antiswing.ident.starts import physical_starts
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import Windows, fit_percent
 from antiswing.ident.series import Series
@@ -96,11 +97,13 @@ def cross_validate(series: Series, base: CraneModel, specs: tuple[EffectSpec, ..
     sse = np.empty(len(wins.starts))
     pred = np.empty((len(wins.starts), wins.length, 4))
     thetas, stderrs = [], []
+    hints = physical_starts(series, base, free)
     for k in (0, 1):
         train = informative(Windows(wins.starts[fold == k], wins.length), base_sse[fold == k])
         test = Windows(wins.starts[fold != k], wins.length)
         start = thetas[0] if thetas else None
-        result = fit(series, Objective(series, base, free, train, spread), start, screen)
+        result = fit(series, Objective(series, base, free, train, spread), start, screen,
+                     hints)
         rows = np.flatnonzero(fold != k)
         pred[rows], sse[rows] = Objective(series, base, free, test, spread).evaluate(result.theta)
         thetas.append(result.theta)

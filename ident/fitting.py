@@ -84,8 +84,10 @@ def _equation_rows(series: Series) -> tuple[np.ndarray, np.ndarray]:
     return at, weights / np.maximum(spread, 1e-9)
 
 
-def equation_error_step(series: Series, objective: Objective, theta: np.ndarray) -> np.ndarray:
-    """One Gauss-Newton step on the acceleration error (exact for linear parameters)."""
+def equation_error_step(series: Series, objective: Objective, theta: np.ndarray,
+                        fixed: int | None = None) -> np.ndarray:
+    """One Gauss-Newton step on the acceleration error (exact for linear parameters), leaving
+    parameter `fixed` where it is."""
     at, weights = _equation_rows(series)
     base = model_accelerations(series, objective.model(theta), at)
     free = objective.free
@@ -93,6 +95,9 @@ def equation_error_step(series: Series, objective: Objective, theta: np.ndarray)
     step = np.where(theta + step > free.high, -step, step)  # stay inside the bounds
     columns = []
     for i, h in enumerate(step):
+        if i == fixed:
+            columns.append(np.zeros(at.size * 4))
+            continue
         shifted = theta.copy()
         shifted[i] += h
         columns.append(((model_accelerations(series, objective.model(shifted), at) - base)
@@ -128,22 +133,28 @@ def _finer(values: np.ndarray, best: float, low: float, high: float) -> np.ndarr
                              (right + best) / 2]), low, high)
 
 
-def _best_of(objective: Objective, theta: np.ndarray, i: int, values: np.ndarray) -> np.ndarray:
+def _best_of(series: Series, objective: Objective, theta: np.ndarray, i: int,
+             values: np.ndarray) -> np.ndarray:
+    """Best of θ with θ_i set to each value and the other parameters re-solved on the
+    equation error for it (variable projection: a bump's height follows its trial place)."""
     trials = np.repeat(theta[None], len(values) + 1, axis=0)
     trials[1:, i] = values
+    if len(theta) > 1:
+        trials[1:] = [equation_error_step(series, objective, trial, fixed=i)
+                      for trial in trials[1:]]
     return trials[int(np.argmin(objective.window_sse(trials).sum(axis=1)))]
 
 
-def coarse_search(objective: Objective, theta: np.ndarray) -> np.ndarray:
+def coarse_search(series: Series, objective: Objective, theta: np.ndarray) -> np.ndarray:
     """One-at-a-time grid on the prediction error, then a finer look around the best value
     (one batched evaluation each)."""
     free = objective.free
     theta = theta.copy()
     for i in range(len(theta)):
         values = _grid(free.low[i], free.high[i], free.values()[i], free.scale[i])
-        theta = _best_of(objective, theta, i, values)
-        theta = _best_of(objective, theta, i, _finer(values, theta[i], free.low[i],
-                                                     free.high[i]))
+        theta = _best_of(series, objective, theta, i, values)
+        theta = _best_of(series, objective, theta, i, _finer(values, theta[i], free.low[i],
+                                                             free.high[i]))
     return theta
 
 
@@ -224,23 +235,31 @@ def informative(wins: Windows, base_sse: np.ndarray, count: int = MAX_FIT_WINDOW
     return Windows(wins.starts[pick], wins.length)
 
 
+def _refined(objective: Objective, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, float,
+                                                               dict]:
+    theta, J = refine(objective, start)
+    theta, scanned = polish(objective, theta, J)
+    return theta, J, float(objective.window_sse(theta[None]).sum()), scanned
+
+
 def fit(series: Series, objective: Objective, start: np.ndarray | None = None,
-        screen: float = 0.0) -> FitResult:
+        screen: float = 0.0, hints: list[np.ndarray] = ()) -> FitResult:
     """Fit the free parameters of `objective` on its windows.
 
     Without `start` the parameters begin at their starting values and get the coarse grid;
-    with it (a fit of similar data) only the equation-error steps. With `screen` > 0 a fit
-    whose starts remove less than that fraction of the squared error stops there: a candidate
-    that cannot do better than that in-sample cannot be significant held-out."""
+    with it (a fit of similar data) only the equation-error steps. `hints` are further
+    starting vectors (physical guesses, see starts.py). With `screen` > 0 a fit whose starts
+    remove less than that fraction of the squared error stops there: a candidate that cannot
+    do better than that in-sample cannot be significant held-out."""
     free = objective.free
     reference = free.values()  # the effects at their starting values: usually switched off
     theta0 = reference if start is None else np.asarray(start, dtype=float)
     linear = equation_error_step(series, objective, theta0)
-    costs = objective.window_sse(np.stack([reference, theta0, linear])).sum(axis=1)
+    candidates = [reference, theta0, linear, *hints]
+    costs = objective.window_sse(np.stack(candidates)).sum(axis=1)
     start_cost = float(costs[0])
-    candidates = [reference, theta0, linear]
     if start is None:
-        candidates.append(coarse_search(objective, candidates[int(np.argmin(costs))]))
+        candidates.append(coarse_search(series, objective, candidates[int(np.argmin(costs))]))
         costs = np.append(costs, objective.window_sse(candidates[-1][None]).sum())
     best = int(np.argmin(costs))
     if screen > 0 and costs[best] > (1.0 - screen) * start_cost:
@@ -251,9 +270,10 @@ def fit(series: Series, objective: Objective, start: np.ndarray | None = None,
         polished = equation_error_step(series, objective, polished)
     candidates.append(polished)
     costs = np.append(costs, objective.window_sse(polished[None]).sum())
-    theta, J = refine(objective, candidates[int(np.argmin(costs))])
-    theta, scanned = polish(objective, theta, J)
-    cost = float(objective.window_sse(theta[None]).sum())
+    # a hint is refined on its own too: its place is right even when its first cost is not
+    theta, J, cost, scanned = min((_refined(objective, start) for start in
+                                   [candidates[int(np.argmin(costs))], *hints]),
+                                  key=lambda result: result[2])
     stderr = standard_errors(objective, J, cost)
     for i, step in scanned.items():
         stderr[i] = step / np.sqrt(12.0)  # known only to the scan's resolution

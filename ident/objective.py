@@ -72,12 +72,10 @@ class Objective:
         return Objective(self.series, self.base, self.free, wins, 1.0 / self.weight)
 
     def evaluate(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(W, H, 4) predictions and (W,) weighted squared error per window at one θ."""
-        pred = self.predictions(np.asarray(theta, dtype=float)[None])[0]
-        with np.errstate(over="ignore", invalid="ignore"):
-            r = (pred - self.measured) * self.weight
-        r = np.clip(np.nan_to_num(r, nan=DIVERGED), -DIVERGED, DIVERGED)
-        return pred, (r ** 2).sum(axis=(1, 2))
+        """(W, H, 4) predictions and (W,) weighted squared error per window at one θ; a
+        diverged prediction is held at DIVERGED spreads from the measurement."""
+        r = self.residuals(np.asarray(theta, dtype=float)[None])[0]
+        return self.measured + r / self.weight, (r ** 2).sum(axis=(1, 2))
 
     def model(self, theta: np.ndarray) -> CraneModel:
         return self.base.with_effects(self.free.with_theta(np.asarray(theta)))

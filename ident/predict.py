@@ -128,12 +128,17 @@ def predict_windows(series: Series, models: list[CraneModel], wins: Windows,
     unphysical = S0[:, :, ix.L].min(axis=1) < MIN_CABLE_M
     S0[unphysical, :, ix.L] = series.config.crane.cable_length_m
     out = np.empty((len(models), len(wins.starts), wins.length, 4))
+    args = (wins.starts.astype(np.int64), wins.length, kernel_inputs(series), series.dt,
+            SUBSTEPS)
     try:
-        _run_windows(P, S0, wins.starts.astype(np.int64), wins.length, kernel_inputs(series),
-                     series.dt, SUBSTEPS, out)
-    except (ZeroDivisionError, SystemError) as exc:
-        raise IdentificationError(f"the model cannot be simulated on this recording: {exc}") \
-            from exc
+        _run_windows(P, S0, *args, out)
+    except (ZeroDivisionError, SystemError):
+        # a model swung through θ = ±90° (singular mass matrix): find which, one at a time
+        for b in range(len(models)):
+            try:
+                _run_windows(P[b:b + 1], S0[b:b + 1], *args, out[b:b + 1])
+            except (ZeroDivisionError, SystemError):
+                out[b] = np.nan
     out[unphysical] = np.nan
     if strict and not np.isfinite(out).all():
         raise IdentificationError("the model diverged on this recording (non-finite prediction)")

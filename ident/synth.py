@@ -50,9 +50,9 @@ def reference(t: np.ndarray, scale: float = 0.5,
             2.0 * scale_gamma * rate)
 
 
-def _controller(config: CraneConfig):
-    """PD on position with friction compensation of the nominal friction (eq. 22) and light
-    swing feedback, fed by the measurements; returns step(t_index, measured) -> (u_x, u_γ)."""
+def _controller(config: CraneConfig, compensate: bool = True):
+    """PD on position with (optionally) compensation of the nominal friction (eq. 22) and light
+    swing feedback, fed by the measurements; returns step(reference, measured) -> (u_x, u_γ)."""
     friction = (config.friction("x"), config.friction("gamma"))
     limit = config.crane.voltage_limit_v
     alpha = CONTROL_DT / (RATE_FILTER_S + CONTROL_DT)
@@ -69,6 +69,7 @@ def _controller(config: CraneConfig):
             fr = friction[axis]
             v = vel_ref
             compensation = (fr.c_pos + fr.b_pos * v) if v > 0 else (-fr.c_neg + fr.b_neg * v)
+            compensation *= compensate
             u.append(KP * (pos_ref - measured[axis]) + KD * (vel_ref - rate[axis])
                      + compensation)
         u[0] += K_SWING_X * rate[2]
@@ -79,16 +80,18 @@ def _controller(config: CraneConfig):
 
 def generate(config: CraneConfig, hidden: Sequence[EffectSpec] = (), seconds: float = 30.0,
              seed: int = 0, noise_counts: float = 0.3, scale: float = 0.5,
-             scale_gamma: float = 0.2) -> dict:
+             scale_gamma: float = 0.2, compensate: bool = True) -> dict:
     """Columns of a closed-loop recording (t, x, γ, φ, θ, u_x, u_γ, x_ref, γ_ref) of the crane
-    with the `hidden` effects, measured by realistic encoders."""
+    with the `hidden` effects, measured by realistic encoders. `compensate`: the controller
+    cancels the nominal friction (eq. 22), so drives pass reversals without stopping; without
+    it they stop at each reversal until the PD builds up the breakaway voltage."""
     truth = CraneModel.from_config(config, hidden)
     steps = int(round(seconds / CONTROL_DT))
     t = CONTROL_DT * np.arange(steps + 1)
     x_ref, xd_ref, g_ref, gd_ref = reference(t, scale, scale_gamma)
     plant = Plant(truth.params(), truth.initial_state(x=X_CENTRE))
     sensors = Sensors("realistic", noise_counts=noise_counts, seed=seed, random_phase=True)
-    control = _controller(config)
+    control = _controller(config, compensate)
     states = np.empty((steps + 1, plant.state.size))
     commands = np.zeros((steps + 1, 2))
     measured = np.empty((steps + 1, 4))

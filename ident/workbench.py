@@ -13,6 +13,7 @@ from antiswing.ident.objective import Free, Objective, channel_spread, normalise
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
                                      windows)
 from antiswing.ident.series import Series
+from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec, parse_effects
 
@@ -35,8 +36,10 @@ def fitted_model(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
     wins = windows(series, horizon_s)
     spread = channel_spread(series, wins)
     base_sse, _ = dg.base_scores(series, base, wins, spread)
-    result = fit(series, Objective(series, base, Free(tuple(specs)),
-                                   informative(wins, base_sse, 2 * MAX_FIT_WINDOWS), spread))
+    free = Free(tuple(specs))
+    result = fit(series, Objective(series, base, free,
+                                   informative(wins, base_sse, 2 * MAX_FIT_WINDOWS), spread),
+                 hints=physical_starts(series, base, free))
     return base.with_effects(result.specs), result.params(Free(tuple(specs)))
 
 
