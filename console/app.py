@@ -26,6 +26,7 @@ PLOT_PERIOD_S = 0.25
 STATUS_PERIOD_S = 0.5
 LEASE_TTL_S = 30.0
 LEASE_RENEW_S = 10.0
+MID_TRAVEL_SETTLE_S = 0.5   # a positioning move, not an experiment: little to record after it
 
 
 class _Every:
@@ -176,6 +177,15 @@ class Console:
         if kind in ("rotate", "combined"):
             body["gamma_rad"] = float(gamma_rad)
         return self.client.maneuver(**body)
+
+    def go_to_mid_travel(self) -> dict:
+        """A translation to the middle of the trolley's travel, where the identification's
+        excitation (39) fits inside the soft limits."""
+        status = self.client.status()
+        limits, x = status["limits"], status["sample"]["x"]
+        target = 0.5 * (limits["x_min_m"] + limits["x_max_m"])
+        return self.client.maneuver(kind="translate", x_m=round(target - x, 4),
+                                    settle_s=MID_TRAVEL_SETTLE_S)
 
     def _select_controller(self, name: str, friction_compensation: bool) -> None:
         params = {"friction_compensation": True} if friction_compensation else {}

@@ -138,6 +138,8 @@ class Panels:
             self.ident_axes = gui.add_dropdown("Axes", tuple(IDENT_AXES), initial_value="x")
             self.ident_duration = gui.add_number("Duration [s]", 24.0, min=1.0, max=600.0,
                                                  step=1.0)
+            self._button("Go to mid-travel", self.actions.go_to_mid_travel,
+                         "Moving to mid-travel", hint="where the excitation (39) fits the limits")
             self._button("Run identification", self._run_identification,
                          "Identification started", color="blue")
             self.ident_result = gui.add_markdown("")

@@ -1,0 +1,65 @@
+"""The console's loop logic in this process against a real daemon: runs end up plotted."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from antiswing.console.app import Console
+from antiswing.errors import InputError
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture
+def console(fresh_daemon):
+    console = Console(fresh_daemon.url, port=0, token=fresh_daemon.token)
+    yield console
+    if console.client.lease:
+        console.release_control()
+    console.close()
+
+
+def poll_until(console: Console, predicate, what: str, timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        console._poll_status()
+        if predicate():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}: {console.status}")
+
+
+@pytest.mark.slow
+def test_an_identification_run_ends_plotted_with_its_fit_shown(console, fresh_daemon):
+    console.take_control()
+    console.enable()
+    move = console.go_to_mid_travel()
+    poll_until(console, lambda: console.status["run"]["last"]["status"] != "running",
+               "the move to mid-travel")
+    assert console.status["run"]["last"]["id"] == move["id"]
+    # the reference ends mid-travel; PD against Coulomb friction stops a few cm short
+    assert console.status["reference"]["x"] == pytest.approx(0.625, abs=1e-3)
+    assert console.status["sample"]["x"] == pytest.approx(0.625, abs=0.06)
+    run = console.run_identification(["x"], 5.0)   # the fit needs >= 4 s
+    assert run["kind"] == "identification" and "Running" in console.panels.ident_result.content
+    poll_until(console, lambda: run["recording"] in console.panels.result_text.content,
+               "the run's recording to be plotted")
+    assert "residual swing" in console.panels.result_text.content
+    assert run["recording"] in console.panels.recording.options
+    poll_until(console, lambda: "**x:**" in console.panels.ident_result.content,
+               "the friction fit to be shown")
+    console.disable()
+
+
+def test_an_unwatched_lease_is_not_renewed(console, fresh_daemon):
+    console.take_control()
+    time.sleep(1.2)
+    console._keep_lease()      # no browser has the page open
+    assert fresh_daemon.status()["lease"]["expires_in_s"] < 29.0
+
+
+def test_plotting_needs_a_recording_name(console):
+    with pytest.raises(InputError, match="recording"):
+        console.plot_recording("(none)")
