@@ -19,6 +19,7 @@ RESOLUTION = encoder_resolutions()
 MAX_LAG = 25
 BAND_Z = 2.576  # two-sided 99 % of a normal: MATLAB resid's confidence band
 BINS = 8
+EDGE_SAMPLES = 6  # smoothed accelerations are one-sided there
 
 
 def correlation(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarray:
@@ -100,7 +101,7 @@ def against_states(series: Series, model: CraneModel) -> dict:
     """Residual drive force against speed and position, swing residual against swing angle and
     rate, jib residual against slew rate: a friction curve or a drag law shows as a shape."""
     r = equation_residuals(series, model)
-    keep = slice(6, len(series) - 6)
+    keep = slice(EDGE_SAMPLES, len(series) - EDGE_SAMPLES)
     r, y, yd = r[keep], series.y[keep], series.yd[keep]
     return {
         "x_force_v~x_dot": binned(yd[:, 0], r[:, 0]),
@@ -114,29 +115,37 @@ def against_states(series: Series, model: CraneModel) -> dict:
     }
 
 
-def regimes(series: Series, wins: Windows, weighted_errors: np.ndarray) -> dict:
-    """Share of the squared error against share of time in each operating regime; a ratio
-    above 1 means the error concentrates there."""
-    idx = wins.samples().ravel()
-    err = (weighted_errors.reshape(-1, 4) ** 2).sum(axis=1)
-    yd = series.yd[idx]
-    y = series.y[idx]
-    sign = np.sign(series.yd[:, :2])
+def regimes(series: Series, wins: Windows, errors: np.ndarray) -> dict:
+    """Share of the error's creation against share of time in each operating regime; a
+    concentration above 1 means the model fails there. `errors` (W, H, 4) are the weighted
+    prediction errors of the windows; what the model gets wrong at an instant is the error's
+    acceleration there (the error itself keeps growing for the rest of the window)."""
+    created = savgol_filter(errors, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, axis=1)
+    energy_w = (created ** 2).sum(axis=2)
+    energy_w[:, :EDGE_SAMPLES] = energy_w[:, -EDGE_SAMPLES:] = 0.0  # one-sided smoothing
+    energy = np.zeros(len(series))
+    keep = np.zeros(len(series), dtype=bool)
+    idx = wins.samples()
+    energy[idx] = energy_w
+    keep[idx[:, EDGE_SAMPLES:-EDGE_SAMPLES]] = True
+    yd, y = series.yd, series.y
+    sign = np.sign(yd[:, :2])
     flips = np.zeros((len(series), 2), dtype=bool)
     flips[1:] = (sign[1:] * sign[:-1]) < 0
     near_flip = np.array([np.convolve(flips[:, a], np.ones(21), "same") > 0 for a in (0, 1)]).T
+    swing = np.hypot(y[:, 2], y[:, 3])
     masks = {
-        "reversal": near_flip[idx].any(axis=1),
+        "reversal": near_flip.any(axis=1),
         "standstill": (np.abs(yd[:, :2]) < STANDSTILL).any(axis=1),
-        "high_slew_rate": np.abs(yd[:, 1]) > np.quantile(np.abs(series.yd[:, 1]), 0.75),
-        "large_swing": np.hypot(y[:, 2], y[:, 3]) > np.quantile(
-            np.hypot(series.y[:, 2], series.y[:, 3]), 0.75),
+        "high_slew_rate": np.abs(yd[:, 1]) > np.quantile(np.abs(yd[:, 1]), 0.75),
+        "large_swing": swing > np.quantile(swing, 0.75),
     }
-    total = max(err.sum(), 1e-300)
+    total = max(energy[keep].sum(), 1e-300)
     out = {}
     for name, mask in masks.items():
-        time_share = float(mask.mean())
-        error_share = float(err[mask].sum() / total)
+        mask = mask & keep
+        time_share = float(mask.sum() / keep.sum())
+        error_share = float(energy[mask].sum() / total)
         out[name] = {"time_share": time_share, "error_share": error_share,
                      "concentration": error_share / time_share if time_share > 0 else None}
     return out
