@@ -44,6 +44,12 @@ def _run_line(run: dict) -> str:
     return "none yet"
 
 
+def _loop_line(loop: dict) -> str:
+    lateness = (loop.get("lateness_ms") or {}).get("p99")
+    late = f", p99 lateness {lateness:.1f} ms" if isinstance(lateness, (int, float)) else ""
+    return f"**Loop:** {loop.get('ticks', 0)} ticks, {loop.get('overruns', 0)} overruns{late}"
+
+
 def format_status(status: dict | None, lease_mine: bool, telemetry_ok: bool,
                   unreachable: str | None = None) -> str:
     """The status panel's markdown for a GET /api/status document."""
@@ -58,7 +64,8 @@ def format_status(status: dict | None, lease_mine: bool, telemetry_ok: bool,
              f"**Controller:** {controller.get('name')} {controller.get('params') or ''}",
              f"**Lease:** {_lease_line(status.get('lease', {}), lease_mine)}",
              f"**Run:** {_run_line(status.get('run', {}))}",
-             f"**Telemetry:** {'live' if telemetry_ok else 'not connected'}"]
+             f"**Telemetry:** {'live' if telemetry_ok else 'not connected'}",
+             _loop_line(status.get("loop") or {})]
     if sample:
         lines.append(f"x = {sample['x']:.3f} m, γ = {math.degrees(sample['gamma']):.1f}°, "
                      f"φ = {math.degrees(sample['phi']):.2f}°, "

@@ -36,13 +36,16 @@ def register(subparsers) -> None:
     parser.add_argument("--effects", default="", help="extra plant effects NAME[:AXIS],…")
     parser.add_argument("--data-dir", help="recordings folder (default: the daemon's)")
     parser.add_argument("--token-file", help="token file (default: the daemon's)")
+    parser.add_argument("--log-level", default="warning",
+                        choices=("debug", "info", "warning", "error"),
+                        help="the daemon's log level (default warning)")
     parser.set_defaults(func=run)
 
 
 def _daemon_argv(args) -> list[str]:
     argv = [sys.executable, "-m", "antiswing.cli", "daemon", "--driver", "sim",
             "--host", "127.0.0.1", "--port", str(args.api_port)]
-    for option in ("config", "effects", "data_dir", "token_file"):
+    for option in ("config", "effects", "data_dir", "token_file", "log_level"):
         value = getattr(args, option)
         if value:
             argv += [f"--{option.replace('_', '-')}", value]

@@ -31,6 +31,7 @@ def test_reading_needs_no_token_and_the_status_renders(fresh_daemon):
     text = format_status(status, lease_mine=False, telemetry_ok=True)
     assert "**E-stop:** clear" in text and "sim (" in text
     assert f"x = {status['sample']['x']:.3f} m" in text
+    assert f"{status['loop']['overruns']} overruns" in text
     client.close()
 
 
