@@ -63,3 +63,16 @@ def test_an_unwatched_lease_is_not_renewed(console, fresh_daemon):
 def test_plotting_needs_a_recording_name(console):
     with pytest.raises(InputError, match="recording"):
         console.plot_recording("(none)")
+
+
+def test_a_maneuver_first_puts_the_chosen_controller_in_charge(console, fresh_daemon):
+    console.take_control()
+    console.enable()
+    x = fresh_daemon.status()["sample"]["x"]
+    run = console.run_maneuver("translate", 0.1 if x < 0.9 else -0.1, 0.0, "delay", True)
+    controller = fresh_daemon.status()["controller"]
+    assert run["kind"] == "translate"
+    assert controller["name"] == "delay" and controller["params"] == {"friction_compensation": True}
+    console.disable()
+    console._select_controller("pd", False)   # leave the default for the other tests
+    assert fresh_daemon.status()["controller"]["name"] == "pd"
