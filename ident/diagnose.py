@@ -1,18 +1,23 @@
 """Which effect is missing: fit each candidate, score it on windows it was not fitted on.
 
-Cross-validation: the horizon windows alternate between two folds; each candidate is fitted on
-one fold and scored on the other, and the other way round, so every window is scored by a fit
-that never saw it. An extra parameter that only fits noise gains nothing on unseen windows.
+Cross-validation: the horizon windows are split into two interleaved folds (fold_of); each
+candidate is fitted on one fold and scored on the other, and the other way round, so every
+window is scored by a fit that never saw it. An extra parameter that only fits noise gains
+nothing on unseen windows.
 
-Significance (both must hold):
-  1. the held-out normalised error falls by at least MIN_REDUCTION (10 %): on recordings
-     without a hidden effect the best candidate's held-out reduction stays below 3 %
-     (tests/ident/test_diagnose.py measures it), and
-  2. the gain is consistent across windows: the paired t statistic of the per-window held-out
-     squared error (base minus candidate) is at least MIN_T (3), i.e. the improvement is not
-     one lucky window.
-Two candidates explain the data equally (look-alikes) when the better one's per-window
-advantage over the other is not significant (t < MIN_T) and their reductions are within 20 %.
+Significance (all must hold), with the held-out normalised error E = sqrt(Σ_c NRMSE_c² / 4):
+  1. E falls by at least MIN_REDUCTION (10 %). On recordings without a hidden effect the
+     best candidate's held-out reduction stays below 3 % (tests/ident/test_wb_diagnose.py
+     checks it on two noise seeds): noise plus an extra parameter does not get near 10 %.
+  2. Each fold on its own gains at least MIN_FOLD_REDUCTION (5 %): the gain is not one lucky
+     half of the record.
+  3. An F test of the held-out gain against the extra parameters gives p ≤ MAX_P (1e-3),
+     counting one independent piece of evidence per window and channel (the residuals inside
+     a window are strongly correlated, so samples would overstate the evidence).
+A second significant candidate must then pay its way on top of the first (`_confirm`): a
+missing effect's error leaks into others. Two candidates explain the data equally
+(look-alikes) when the better one's per-window advantage over the other is not significant
+(paired t < MIN_T = 3) and their reductions are within 20 %.
 """
 
 from __future__ import annotations
@@ -24,10 +29,10 @@ from scipy.stats import f as f_dist
 
 from antiswing.ident import evidence
 from antiswing.ident.fitting import fit, informative
-from antiswing.ident.starts import physical_starts
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import Windows, fit_percent
 from antiswing.ident.series import Series
+from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec, make_spec, registry
 
@@ -66,12 +71,6 @@ def fold_of(count: int) -> np.ndarray:
     excitation (plain alternation of 1 s windows sees one half of the 12 s period of the
     references (39), (41) only)."""
     return (np.floor(np.arange(count) * (np.sqrt(5.0) - 1.0)).astype(int) % 2)
-
-
-def folds(wins: Windows) -> list[Windows]:
-    """The two folds of windows."""
-    fold = fold_of(len(wins.starts))
-    return [Windows(wins.starts[fold == k], wins.length) for k in (0, 1)]
 
 
 def candidates(model: CraneModel) -> list[EffectSpec]:

@@ -12,13 +12,9 @@ _DRIVE = {"x": ("trolley", "force", "m/s", "m"), "gamma": ("jib", "torque", "rad
 _SWING = {"phi": "in-plane swing φ", "theta": "out-of-plane swing θ"}
 
 
-def _v(values, name):
-    return values[name]
-
-
 def _asymmetric(spec, series):
     part, what, _, _ = _DRIVE[spec.axis]
-    dc, db = _v(spec.values, "delta_coulomb_v"), _v(spec.values, "delta_viscous_vs")
+    dc, db = spec.values["delta_coulomb_v"], spec.values["delta_viscous_vs"]
     more = "+" if dc > 0 else "−"
     return (f"residual {part} friction differs with the direction of motion: Coulomb level "
             f"{abs(2 * dc):.2f} V and viscous {abs(2 * db):.2f} V/unit higher moving toward "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence
 
 import numpy as np
@@ -12,7 +13,8 @@ from antiswing.ident.fitting import MAX_FIT_WINDOWS, fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
                                      windows)
-from antiswing.ident.series import Series
+from antiswing.errors import InputError
+from antiswing.ident.series import Series, load
 from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec, parse_effects
@@ -154,3 +156,24 @@ def ladder(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
                           fit_percent(measured, scored.predictions.reshape(-1, 4))),
                       "normalised_error": normalised_error(scored.held_out_sse.sum())})
     return steps
+
+
+OPERATIONS = {"compare": compare, "diagnose": diagnose, "fit": fit_document}
+
+
+def on_recording(action: str, path, model: str = "", horizon_s: float = DEFAULT_HORIZON_S,
+                 config=None, progress: Progress = None) -> dict:
+    """One workbench operation on a stored recording (what the CLI and the daemon call).
+    Bad arguments raise InputError naming the argument; bad data IdentificationError."""
+    if action not in OPERATIONS:
+        raise InputError(f"action must be one of {', '.join(OPERATIONS)}, got {action!r}")
+    if action == "fit" and not (model or "").strip():
+        raise InputError("fit needs a model: the effects to fit, NAME[:AXIS],...")
+    if not (isinstance(horizon_s, (int, float)) and math.isfinite(horizon_s) and horizon_s > 0):
+        raise InputError(f"horizon_s must be a positive number of seconds, got {horizon_s!r}")
+    specs = model_specs(model)
+    series = load(path, config)
+    if 2 * horizon_s > series.duration:
+        raise InputError(f"horizon_s = {horizon_s:g} s leaves fewer than two windows in "
+                         f"{series.duration:.1f} s of recording")
+    return OPERATIONS[action](series, specs, float(horizon_s), progress)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -39,37 +38,28 @@ def _progress(message: str) -> None:
     print(f"antiswing model: {message}", file=sys.stderr, flush=True)
 
 
-def _horizon(args) -> float:
-    from antiswing.ident.predict import DEFAULT_HORIZON_S
-
-    horizon = DEFAULT_HORIZON_S if args.horizon is None else args.horizon
-    if not (math.isfinite(horizon) and horizon > 0):
-        raise UsageError(f"--horizon must be a positive number of seconds, got {horizon}")
-    return horizon
-
-
 def run(args: argparse.Namespace) -> int:
-    from antiswing.ident import series as series_mod
+    from antiswing.errors import InputError
     from antiswing.ident import workbench
+    from antiswing.ident.predict import DEFAULT_HORIZON_S
+    from antiswing.ident.series import load
     from antiswing.sim.params import load_config
 
     if args.action == "effects":
         return _effects(args)
     if args.recording is None:
         raise UsageError(f"model {args.action} needs a recording REC.csv")
-    if args.action == "fit" and not args.model.strip():
-        raise UsageError("model fit needs --model LIST (the effects to fit)")
-    horizon = _horizon(args)
-    specs = workbench.model_specs(args.model)
+    horizon = DEFAULT_HORIZON_S if args.horizon is None else args.horizon
     config = load_config(args.config) if args.config else None
-    series = series_mod.load(args.recording, config)
-    if horizon * 2 > series.duration:
-        raise UsageError(f"--horizon {horizon:g} s leaves fewer than two windows in "
-                         f"{series.duration:.1f} s of recording")
-    operation = {"compare": workbench.compare, "diagnose": workbench.diagnose,
-                 "fit": workbench.fit_document}[args.action]
-    document = operation(series, specs, horizon, _progress)
+    try:
+        document = workbench.on_recording(args.action, args.recording, args.model, horizon,
+                                          config, _progress)
+    except InputError as exc:  # an argument, not the data: a usage error (exit 2)
+        raise UsageError(str(exc).replace("horizon_s", "--horizon")
+                         .replace("fit needs a model", "model fit needs --model LIST")) from exc
     if args.plots:
+        series = load(args.recording, config)
+        specs = workbench.model_specs(args.model)
         document["plots"] = [str(p) for p in _plots(args, series, specs, document)]
     if args.json:
         print_json(document)
