@@ -115,7 +115,8 @@ class Console:
             self.status = None
             self.panels.status.content = format_status(None, False, False, str(exc))
             return
-        mine = self.client.lease is not None and self.status["lease"]["held"]
+        lease = self.status["lease"]
+        mine = self.client.lease is not None and lease["client"] == self.client.client_name
         self.panels.status.content = format_status(self.status, mine, self.telemetry.connected)
         self.panels.set_controllers(self.status["controller"].get("available", []))
         self._follow_runs(self.status.get("run") or {})
@@ -219,17 +220,20 @@ class Console:
         return summary
 
 
+def _number(value) -> str:
+    return f"{value:.3g}" if isinstance(value, (int, float)) and math.isfinite(value) \
+        else str(value)
+
+
 def format_fit(result: dict) -> str:
-    """An identification run's friction estimate per axis, as markdown."""
+    """An identification run's friction estimate per axis (or the daemon's note), as markdown."""
     lines = []
     for axis, fit in result.items():
         if not isinstance(fit, dict) or "params" not in fit:
             lines.append(f"**{axis}:** {fit}")
             continue
-        params = ", ".join(f"{k} = {v:.3g}" if isinstance(v, (int, float)) and
-                           math.isfinite(v) else f"{k} = {v}" for k, v in fit["params"].items())
-        fit_pct = fit.get("fit_percent")
-        lines.append(f"**{axis}:** {params}" + (f" (fit {fit_pct:.1f} %)" if isinstance(
-            fit_pct, (int, float)) else ""))
+        params = ", ".join(f"{k} = {_number(v)}" for k, v in fit["params"].items())
+        quality = fit.get("fit_percent")
+        lines.append(f"**{axis}:** {params}" +
+                     (f" (fit {_number(quality)} %)" if quality is not None else ""))
     return "  \n".join(lines) or "no result"
-

@@ -1,4 +1,4 @@
-"""Processes for the console's tests: a real daemon (`antiswing daemon`, simulated crane) and helpers."""
+"""Processes for the console's tests: a real daemon (`antiswing daemon`, simulated crane)."""
 
 from __future__ import annotations
 

@@ -80,7 +80,7 @@ def test_the_page_shows_the_estop_and_clicking_it_latches_the_daemons_stop(page,
     stop = wait_for(lambda: daemon.status()["stop"]["latched"] and daemon.status()["stop"],
                     "the e-stop to latch")
     assert stop["kind"] == "emergency" and "console" in stop["reason"]
-    page.get_by_text("LATCHED", exact=True).wait_for(timeout=10_000)   # the status panel says so too
+    page.get_by_text("LATCHED", exact=True).wait_for(timeout=10_000)   # and the status says so
 
 
 @pytest.mark.slow

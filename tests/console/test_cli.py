@@ -1,4 +1,4 @@
-"""`antiswing console` and `antiswing up`: refusals by name before anything starts, and `up` whole."""
+"""`antiswing console` and `antiswing up`: refusals by name before anything starts; `up` whole."""
 
 from __future__ import annotations
 
