@@ -84,7 +84,7 @@ def test_the_page_shows_the_estop_and_clicking_it_latches_the_daemons_stop(page,
 
 
 @pytest.mark.slow
-def test_an_operator_takes_control_and_runs_a_maneuver_by_clicks(page, fresh_daemon, tmp_path):
+def test_an_operator_takes_control_and_runs_a_maneuver_by_clicks(page, fresh_daemon):
     daemon = fresh_daemon
     click(page, "Take control")
     lease = wait_for(lambda: daemon.status()["lease"]["held"] and daemon.status()["lease"],
@@ -102,7 +102,6 @@ def test_an_operator_takes_control_and_runs_a_maneuver_by_clicks(page, fresh_dae
     assert run["kind"] == "translate"
     wait_for(lambda: abs(daemon.status()["sample"]["x"] - x_start) > 0.1, "the trolley to move")
     assert (daemon.status()["reference"]["x"] - x_start) * distance > 0   # the way we asked
-    page.screenshot(path=str(tmp_path / "console.png"))
     click(page, "E-STOP")
     wait_for(lambda: daemon.status()["stop"]["latched"], "the e-stop to latch")
     click(page, "Release control")
