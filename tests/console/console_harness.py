@@ -48,9 +48,9 @@ def stop_process(proc: subprocess.Popen) -> None:
 
 
 class RunningDaemon:
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, port: int | None = None) -> None:
         self.root = root
-        self.port = free_port()
+        self.port = port or free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.token_file = root / "token"
         self.env = isolated_env(root)

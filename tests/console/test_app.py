@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
+from console_harness import RunningDaemon, stop_process
 
 from antiswing.console.app import Console
 from antiswing.errors import InputError
@@ -76,3 +77,26 @@ def test_a_maneuver_first_puts_the_chosen_controller_in_charge(console, fresh_da
     console.disable()
     console._select_controller("pd", False)   # leave the default for the other tests
     assert fresh_daemon.status()["controller"]["name"] == "pd"
+
+
+@pytest.mark.slow
+def test_the_console_says_when_the_daemon_is_gone_and_picks_it_up_again(tmp_path):
+    first = RunningDaemon(tmp_path / "a")
+    console = Console(first.url, port=0, token=first.token)
+    console.telemetry.start()
+    try:
+        poll_until(console, lambda: console.telemetry.connected, "telemetry")
+        stop_process(first.proc)
+        poll_until(console, lambda: console.status is None and not console.telemetry.connected,
+                   "the console to notice")
+        assert "unreachable" in console.panels.status.content
+        second = RunningDaemon(tmp_path / "b", port=first.port)   # the daemon comes back
+        try:
+            poll_until(console, lambda: console.status is not None and
+                       console.telemetry.connected, "the console to reconnect")
+            seq = console.telemetry.latest["seq"]
+            poll_until(console, lambda: console.telemetry.latest["seq"] > seq, "fresh frames")
+        finally:
+            stop_process(second.proc)
+    finally:
+        console.close()
