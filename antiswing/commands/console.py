@@ -62,6 +62,9 @@ def serve(api_url: str, host: str, port: int, token: str | None, should_stop=Non
     from antiswing.console.app import Console
     console = Console(api_url, host=host, port=port, token=token)
     print(f"antiswing console: {console.url}  (daemon {api_url})", flush=True)
+    if token is not None and host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"console: serving on {host} with the operator token: anyone who can reach "
+              "this page can command the crane", file=sys.stderr, flush=True)
     if token is None:
         print("console: no token; it can watch and E-STOP but not command "
               "(give --token or --token-file)", file=sys.stderr, flush=True)
