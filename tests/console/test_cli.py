@@ -63,6 +63,16 @@ def _read_until(proc: subprocess.Popen, prefix: str, timeout_s: float = 60.0) ->
     raise AssertionError(f"no {prefix!r} line; got {lines}")
 
 
+def _start_up(tmp_path) -> tuple[subprocess.Popen, int, int]:
+    api_port, console_port = free_port(), free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "up", "--api-port",
+                             str(api_port), "--port", str(console_port),
+                             "--log-level", "error"],    # a quiet daemon cannot fill the pipe
+                            env=isolated_env(tmp_path), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    return proc, api_port, console_port
+
+
 def _gone(url: str, timeout_s: float = 15.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -78,11 +88,7 @@ def _gone(url: str, timeout_s: float = 15.0) -> bool:
 @pytest.mark.slow
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_up_serves_daemon_and_console_and_the_daemon_never_outlives_it(tmp_path, how):
-    api_port, console_port = free_port(), free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "up", "--api-port",
-                             str(api_port), "--port", str(console_port)],
-                            env=isolated_env(tmp_path), stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, text=True)
+    proc, api_port, console_port = _start_up(tmp_path)
     try:
         lines = "".join(_read_until(proc, "antiswing console:"))
         api, console = f"http://127.0.0.1:{api_port}", f"http://127.0.0.1:{console_port}"
@@ -99,11 +105,7 @@ def test_up_serves_daemon_and_console_and_the_daemon_never_outlives_it(tmp_path,
 @pytest.mark.integration
 @pytest.mark.slow
 def test_up_ends_with_an_error_when_its_daemon_dies(tmp_path):
-    api_port, console_port = free_port(), free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "up", "--api-port",
-                             str(api_port), "--port", str(console_port)],
-                            env=isolated_env(tmp_path), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc, api_port, console_port = _start_up(tmp_path)
     try:
         _read_until(proc, "antiswing console:")
         children = open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()
