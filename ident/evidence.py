@@ -104,11 +104,18 @@ def _cable(spec, series):
             f"{nominal:.3f} m")
 
 
+def _backlash(spec, series):
+    return (f"after each reversal of the slewing command the jib coasts for a moment with no "
+            f"drive torque: the gear has {1000 * spec.values['dead_band_rad']:.1f} mrad of play "
+            f"that the motor must cross first (backlash)")
+
+
 _SENTENCES = {
     "asymmetric_friction": _asymmetric, "stiction": _stiction, "stribeck_friction": _stribeck,
     "position_dependent_friction": _position, "rail_tilt": _tilt, "swing_damping": _damping,
     "swing_drag": _drag, "input_delay": _delay, "motor_lag": _lag,
     "voltage_saturation": _saturation, "sensor_offset": _offset, "cable_length": _cable,
+    "backlash": _backlash,
 }
 
 
@@ -132,6 +139,9 @@ _EXPERIMENTS = {
     frozenset({"swing_damping", "swing_drag"}):
         "let the load swing freely from a small and from a large amplitude: linear damping "
         "decays at one rate, drag much faster at the large amplitude",
+    frozenset({"backlash", "input_delay"}):
+        "reverse the slewing command at rest and at speed: a delay is the same every time, "
+        "backlash costs the time to cross the play, longer for a gentle command",
     frozenset({"cable_length", "sensor_offset"}):
         "measure the free swing period at rest: only the cable length changes it",
 }

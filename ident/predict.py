@@ -91,6 +91,8 @@ def restart_states(series: Series, model: CraneModel, p: np.ndarray,
     for axis in (0, 1):
         v = states[:, ix.XD + axis]
         states[:, ix.MODE_X + axis] = np.where(np.abs(v) > STANDSTILL, np.sign(v), 0.0)
+    # the gear's play is not measured: restart against the flank the drive pushes on
+    states[:, ix.GEAR_G] = p[ix.BACKLASH_G] * np.sign(applied[at, 1])
     for spec in model.effects:
         if type(spec.effect).adjust_state is not Effect.adjust_state:
             for row in states:

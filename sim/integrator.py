@@ -90,6 +90,17 @@ def _command(inputs, p, sub_index, delay_subs, n_sub, axis):
 
 
 @njit(cache=True, inline="always")
+def _gear_engaged(s, p, vg):
+    """Whether the slewing gear transmits the drive torque: always without backlash; with it,
+    only while the motor side rests on a flank of the dead band and pushes into it."""
+    gap = p[ix.BACKLASH_G]
+    if gap <= 0.0:
+        return True
+    position = s[ix.GEAR_G]
+    return (position >= gap and vg > 0.0) or (position <= -gap and vg < 0.0)
+
+
+@njit(cache=True, inline="always")
 def _assemble(s, vx, vg, L_ddot, p, A, rhs):
     """Mass matrix and right-hand side (bias + drives + effects + friction of slipping drives)."""
     rigid_body(s[ix.X:ix.L], s[ix.XD:ix.LD], s[ix.L], s[ix.LD], L_ddot, p, A, rhs)
@@ -98,7 +109,8 @@ def _assemble(s, vx, vg, L_ddot, p, A, rhs):
     if p[ix.LAG_G] > 0.0:
         vg = s[ix.VG_APPLIED]
     rhs[0] += _scale(p, 0) * vx
-    rhs[1] += _scale(p, 1) * vg
+    if _gear_engaged(s, p, vg):
+        rhs[1] += _scale(p, 1) * vg
     inertia = p[ix.M_LOAD] * s[ix.L] * s[ix.L]
     phid, thetad = s[ix.PHID], s[ix.THETAD]
     rhs[2] -= inertia * (p[ix.SWING_DAMP_PHI] * phid + p[ix.SWING_DRAG_PHI] * abs(phid) * phid)
@@ -145,6 +157,39 @@ def _derivative(s, vx, vg, L_ddot, p, A, rhs, work_A, work_b, qdd, out):
     out[ix.VG_APPLIED] = (vg - s[ix.VG_APPLIED]) / p[ix.LAG_G] if p[ix.LAG_G] > 0.0 else 0.0
     out[ix.MODE_X] = 0.0
     out[ix.MODE_G] = 0.0
+    _gear_derivative(s, vg, p, qdd, out)
+
+
+@njit(cache=True, inline="always")
+def _gear_derivative(s, vg, p, qdd, out):
+    """Motion of the motor side inside the dead band: with the gear engaged it turns with the
+    jib; free, the drive torque accelerates its own small inertia only (ratio GEAR_INERTIA_G
+    of J₀): γ̈_motor = Kmγ·u / ratio, and the gap coordinate follows γ̈_motor − γ̈."""
+    out[ix.GEAR_G] = s[ix.GEAR_GD]
+    if p[ix.BACKLASH_G] <= 0.0:
+        out[ix.GEAR_GD] = 0.0
+        return
+    if p[ix.LAG_G] > 0.0:
+        vg = s[ix.VG_APPLIED]
+    if _gear_engaged(s, p, vg):
+        out[ix.GEAR_GD] = 0.0
+    else:
+        out[ix.GEAR_GD] = p[ix.KMG] * vg / p[ix.GEAR_INERTIA_G] - qdd[1]
+
+
+@njit(cache=True, inline="always")
+def _gear_contact(state, p):
+    """After a sub-step: the motor side cannot pass a flank; reaching one it stops against it
+    (a plastic impact: its small momentum is absorbed)."""
+    gap = p[ix.BACKLASH_G]
+    if gap <= 0.0:
+        return
+    position = state[ix.GEAR_G]
+    if position >= gap or position <= -gap:
+        side = 1.0 if position > 0.0 else -1.0
+        state[ix.GEAR_G] = side * gap
+        if state[ix.GEAR_GD] * side > 0.0:
+            state[ix.GEAR_GD] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -212,6 +257,7 @@ def run(state, p, inputs, k0, k1, dt, n_sub, out):
             _derivative(tmp, vx, vg, L_ddot, p, A, rhs, work_A, work_b, qdd, k4s)
             for i in range(n):
                 state[i] += h / 6.0 * (k1s[i] + 2.0 * k2s[i] + 2.0 * k3s[i] + k4s[i])
+            _gear_contact(state, p)
             for axis in _DRIVE_AXES:
                 mode = state[ix.MODE_X + axis]
                 if mode != 0.0 and state[ix.XD + axis] * mode < 0.0 \

@@ -19,9 +19,13 @@ X, GAMMA, PHI, THETA, L = 0, 1, 2, 3, 4
 XD, GAMMAD, PHID, THETAD, LD = 5, 6, 7, 8, 9
 VX_APPLIED, VG_APPLIED = 10, 11
 MODE_X, MODE_G = 12, 13
-N_STATE = 14
+# backlash of the slewing gear: where the motor side sits in the gear's dead band relative to
+# the jib (motor angle minus jib angle, in jib radians, within ±BACKLASH_G) and its rate
+GEAR_G, GEAR_GD = 14, 15
+N_STATE = 16
 STATE_NAMES = ("x", "gamma", "phi", "theta", "L", "x_dot", "gamma_dot", "phi_dot", "theta_dot",
-               "L_dot", "u_x_applied", "u_gamma_applied", "mode_x", "mode_gamma")
+               "L_dot", "u_x_applied", "u_gamma_applied", "mode_x", "mode_gamma",
+               "gear_gap_gamma", "gear_gap_rate_gamma")
 
 # --- input vector (one row per control step) ------------------------------------------------
 U_X, U_G, L_DDOT = 0, 1, 2
@@ -49,7 +53,9 @@ SAT_X = _E + 7            # V, amplifier clipping level
 SAT_G = _E + 8
 DELAY_X = _E + 9          # s, transport delay between command and drive
 DELAY_G = _E + 10
-N_PARAM = _E + 11
+BACKLASH_G = _E + 11      # rad, half the dead band of the slewing gear (0: none)
+GEAR_INERTIA_G = _E + 12  # motor side's inertia seen at the jib, as a fraction of J₀
+N_PARAM = _E + 13
 
 
 def friction_block(axis: str) -> int:

@@ -11,7 +11,7 @@ from antiswing.sim.effects.base import CHANNELS, Effect, EffectSpec, Param, make
 EFFECT_MODULES = (
     "asymmetric_friction", "stiction", "stribeck_friction", "position_dependent_friction",
     "rail_tilt", "swing_damping", "swing_drag", "input_delay", "motor_lag",
-    "voltage_saturation", "sensor_offset", "cable_length",
+    "voltage_saturation", "sensor_offset", "cable_length", "backlash",
 )
 
 _REGISTRY: dict[str, Effect] = {}
