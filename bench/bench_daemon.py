@@ -3,8 +3,8 @@
 Baselines, each alone on the machine and in this run: a bare asyncio.sleep loop on absolute
 deadlines, and a thread that sleeps then spins the last half millisecond. Then `antiswing
 daemon` on the simulated crane (its own process, real uvicorn on 127.0.0.1) under 20 WebSocket
-clients at full rate (in 4 client processes, so that client-side decoding does not queue the
-frames it measures) plus 20 REST requests per second, while the asyncio baseline runs once more
+clients at full rate (lean clients in 2 processes that read only each frame's time stamp, so
+that client-side decoding does not queue the frames it measures) plus 20 REST requests per second, while the asyncio baseline runs once more
 beside it, under the same machine load. Prints the daemon's p99 tick lateness and its ratio to
 both baselines (target <= 1.2), missed ticks (lateness over 10 ms; target 0), daemon CPU
 (target < 30 % of one core) and tick-to-client telemetry latency (target p99 < 15 ms).
@@ -16,9 +16,12 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import base64
 import json
 import os
 import platform
+import selectors
+import socket
 import subprocess
 import sys
 import tempfile
@@ -29,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 PERIOD = 0.01
-CLIENT_PROCESSES = 4
+CLIENT_PROCESSES = 2
 
 
 # --- bare timing loops ------------------------------------------------------------------------
@@ -66,25 +69,74 @@ def spin_baseline(seconds: float, spin_s: float = 0.0005) -> np.ndarray:
     return np.array(late)
 
 
-# --- WebSocket clients (run in child processes) -----------------------------------------------
-async def _ws_client(url: str, start: float, end: float, latencies: list, counts: list) -> None:
-    import websockets
+# --- WebSocket clients (run in child processes) ------------------------------------------------
+# A lean client: handshake, then parse the server's (unmasked) frames straight off the socket and
+# read only the `wall` time stamp. A full client library decoding JSON costs ~0.1 ms a frame;
+# 2000 frames a second of that would take the whole 2-core machine and measure the clients.
+def _handshake(url: str) -> socket.socket:
+    host_port, _, path = url.removeprefix("ws://").partition("/")
+    host, _, port = host_port.partition(":")
+    sock = socket.create_connection((host, int(port)))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall((f"GET /{path} HTTP/1.1\r\nHost: {host_port}\r\nUpgrade: websocket\r\n"
+                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                  "Sec-WebSocket-Version: 13\r\n\r\n").encode())
+    reply = b""
+    while b"\r\n\r\n" not in reply:
+        reply += sock.recv(4096)
+    if b" 101 " not in reply.split(b"\r\n", 1)[0]:
+        raise SystemExit(f"WebSocket handshake refused: {reply[:80]!r}")
+    sock.setblocking(False)
+    return sock, reply.split(b"\r\n\r\n", 1)[1]
 
-    received = 0
-    async with websockets.connect(url, max_queue=None) as ws:
-        while time.time() < end:
-            frame = json.loads(await asyncio.wait_for(ws.recv(), 2.0))
-            now = time.time()
-            if "wall" in frame and start <= now < end:
-                latencies.append(now - frame["wall"])
-                received += 1
-    counts.append(received)
+
+def _frames(buffer: bytearray):
+    """Complete frames' payloads from the front of `buffer` (consumed)."""
+    out = []
+    while len(buffer) >= 2:
+        size, offset = buffer[1] & 0x7F, 2
+        if size == 126:
+            if len(buffer) < 4:
+                break
+            size, offset = int.from_bytes(buffer[2:4], "big"), 4
+        elif size == 127:
+            if len(buffer) < 10:
+                break
+            size, offset = int.from_bytes(buffer[2:10], "big"), 10
+        if len(buffer) < offset + size:
+            break
+        out.append(bytes(buffer[offset:offset + size]))
+        del buffer[:offset + size]
+    return out
 
 
-async def _clients(url: str, n: int, start: float, end: float) -> dict:
+def _wall(payload: bytes) -> float | None:
+    at = payload.find(b'"wall":')
+    if at < 0:
+        return None
+    end = payload.find(b",", at)
+    return float(payload[at + 7:end])
+
+
+def run_clients(url: str, n: int, start: float, end: float) -> dict:
+    selector = selectors.DefaultSelector()
+    for i in range(n):
+        sock, rest = _handshake(url)
+        selector.register(sock, selectors.EVENT_READ, [bytearray(rest), 0])
     latencies: list[float] = []
-    counts: list[int] = []
-    await asyncio.gather(*(_ws_client(url, start, end, latencies, counts) for _ in range(n)))
+    while time.time() < end:
+        for key, _ in selector.select(timeout=0.5):
+            buffer = key.data[0]
+            buffer += key.fileobj.recv(1 << 16)
+            now = time.time()
+            for payload in _frames(buffer):
+                wall = _wall(payload)
+                if wall is not None and start <= now < end:
+                    latencies.append(now - wall)
+                    key.data[1] += 1
+    counts = [key.data[1] for key in selector.get_map().values()]
+    for key in list(selector.get_map().values()):
+        key.fileobj.close()
     return {"latencies": latencies, "counts": counts}
 
 
@@ -225,7 +277,7 @@ def main() -> None:
         return
     if args.clients_only:
         url, n, start, end = args.clients_only
-        print(json.dumps(asyncio.run(_clients(url, int(n), float(start), float(end)))))
+        print(json.dumps(run_clients(url, int(n), float(start), float(end))))
         return
     print(f"machine: {machine()}")
     base = asyncio_baseline(args.seconds)

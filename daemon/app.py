@@ -42,7 +42,8 @@ def _refusal(status: int, error: str, field: str | None = None, **extra) -> JSON
 def _field_of(message: str) -> str | None:
     """The field a message starts with ('x_m: …'), when it names one."""
     head, sep, _ = message.partition(":")
-    return head if sep and head.replace("_", "").replace(".", "").isalnum() else None
+    plain = head.replace("_", "").replace(".", "").replace("-", "")
+    return head if sep and plain.isalnum() else None
 
 
 def _is_loopback(host: str | None) -> bool:
@@ -193,7 +194,7 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
 
         @app.delete("/api/recordings/{name}", dependencies=[Depends(operator)])
         async def delete(name: str) -> dict[str, Any]:
-            service.recorder.delete(name)
+            await asyncio.to_thread(service.recorder.delete, name)
             return {"deleted": name}
 
     routes_state()

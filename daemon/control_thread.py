@@ -4,12 +4,16 @@ Why a thread: the web side encodes and sends thousands of telemetry frames a sec
 REST bodies; on the same event loop each of those would be a slice of time the tick waits for.
 In its own thread the tick only competes for the GIL, and the interpreter's switch interval is
 lowered so that a busy web thread hands the GIL back within half a millisecond instead of five.
-The tick itself stays asyncio-driven (drivers are async; a serial driver awaits its replies).
+Where the OS permits (root or CAP_SYS_NICE), the thread runs SCHED_FIFO: on a shared 2-core
+machine, telemetry clients and other processes would otherwise delay its wake-ups by
+milliseconds (the bench measures both). The tick itself stays asyncio-driven (drivers are
+async; a serial driver awaits its replies).
 """
 
 from __future__ import annotations
 
 import asyncio
+import os
 import sys
 import threading
 
@@ -17,6 +21,18 @@ from antiswing.daemon.service import CraneService
 from antiswing.errors import DriverError
 
 SWITCH_INTERVAL_S = 0.0005
+
+
+REALTIME_PRIORITY = 10   # SCHED_FIFO level: above every ordinary process, below kernel threads
+
+
+def _realtime_priority() -> bool:
+    """Ask for SCHED_FIFO for the calling thread; False where it is not permitted."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except (AttributeError, PermissionError, OSError):
+        return False
+    return True
 
 
 class ControlThread:
@@ -28,6 +44,7 @@ class ControlThread:
 
     def start(self, timeout: float = 30.0) -> None:
         """Start ticking; returns once the first tick ran (or raises why it could not)."""
+        self._previous_interval = sys.getswitchinterval()
         sys.setswitchinterval(self.switch_interval_s)
         self._thread = threading.Thread(target=self._main, name="antiswing-control",
                                         daemon=True)
@@ -41,6 +58,7 @@ class ControlThread:
             raise self.error
 
     def _main(self) -> None:
+        self.service.realtime = _realtime_priority()
         try:
             asyncio.run(self.service.run())
         except BaseException as exc:   # reported to start() / stop(); the driver is safe already
@@ -51,6 +69,7 @@ class ControlThread:
         self.service.stop()
         if self._thread is not None:
             self._thread.join(timeout)
+            sys.setswitchinterval(self._previous_interval)
         self.service.recorder.wait(timeout)
 
     @property

@@ -162,9 +162,12 @@ class Recorder:
         return out
 
     def delete(self, name: str) -> None:
+        """Delete CSV and sidecar (blocks until stopped recordings are closed: their writer
+        rewrites the sidecar on close, which must not happen after the delete)."""
         path = self.path_of(name)
         if name == self.active:
             raise InputError(f"recording {name!r} is being written; stop it first")
+        self.wait(timeout=5.0)
         path.unlink()
         sidecar_path(path).unlink(missing_ok=True)
 

@@ -56,6 +56,7 @@ class CraneService:
         self.last_output = (0.0, 0.0)
         self.last_reference: Reference | None = None
         self.seq = 0
+        self.realtime = False   # set by the control thread when it got SCHED_FIFO
 
     # --- running -----------------------------------------------------------------------------
     async def run(self, max_ticks: int | None = None) -> None:
@@ -338,7 +339,7 @@ class CraneService:
             "run": self.runs.describe(),
             "recording": {"active": self.recorder.active, "errors": self.recorder.errors,
                           "last_error": self.recorder.last_error},
-            "loop": self.loop.stats(),
+            "loop": {**self.loop.stats(), "realtime": self.realtime},
             "telemetry": self.telemetry.describe(),
             "crane": self.config.crane.to_dict(),
             "limits": dict(zip(("x_min_m", "x_max_m", "gamma_min_rad", "gamma_max_rad"),

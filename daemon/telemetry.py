@@ -87,8 +87,11 @@ class TelemetryHub:
             return
         if threading.get_ident() == self._loop_thread:
             self._fanout(frame)
-        elif not loop.is_closed():
-            loop.call_soon_threadsafe(self._fanout, frame)
+        else:
+            try:
+                loop.call_soon_threadsafe(self._fanout, frame)
+            except RuntimeError:   # the web loop has closed (shutdown): nobody is listening
+                self._loop = None
 
     def _fanout(self, frame: dict[str, Any]) -> None:
         self.frames += 1
