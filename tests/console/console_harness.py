@@ -50,17 +50,23 @@ def stop_process(proc: subprocess.Popen) -> None:
 class RunningDaemon:
     def __init__(self, root: Path, port: int | None = None) -> None:
         self.root = root
+        root.mkdir(parents=True, exist_ok=True)
         self.port = port or free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.token_file = root / "token"
         self.env = isolated_env(root)
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(self.port),
-             "--token-file", str(self.token_file), "--data-dir", str(root / "recordings"),
-             "--log-level", "error"],
-            env=self.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        with self.log() as err:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(self.port),
+                 "--token-file", str(self.token_file), "--data-dir", str(root / "recordings"),
+                 "--log-level", "error"],
+                env=self.env, stdout=subprocess.DEVNULL, stderr=err, text=True)
         wait_for_http(f"{self.url}/api/status", self.proc)
         self.token = self.token_file.read_text().strip()
+
+    def log(self, name: str = "daemon.log"):
+        """A file for a child's stderr (a pipe nobody reads could fill and stall the child)."""
+        return open(self.root / name, "w")
 
     def status(self) -> dict:
         return httpx.get(f"{self.url}/api/status", timeout=3).json()

@@ -26,10 +26,11 @@ pytestmark = [pytest.mark.integration,
 @pytest.fixture(scope="module")
 def console(daemon, tmp_path_factory):
     port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "antiswing.cli", "console", "--api", daemon.url,
-         "--port", str(port), "--token-file", str(daemon.token_file)],
-        env=daemon.env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    with daemon.log("console.log") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "antiswing.cli", "console", "--api", daemon.url,
+             "--port", str(port), "--token-file", str(daemon.token_file)],
+            env=daemon.env, stdout=subprocess.DEVNULL, stderr=err, text=True)
     url = f"http://127.0.0.1:{port}"
     wait_for_http(url, proc)
     yield url
