@@ -121,7 +121,7 @@ def _verdict(docs: list[dict], error: float, floor: float) -> str:
             f"held-out data ({top['evidence']})")
     if top.get("lookalikes"):
         text += f"; it predicts as well as {', '.join(top['lookalikes'])}: {top['tell_apart'][0]}"
-    return text + f"; the model's error is {level}"
+    return text + f"; the model as it stands predicts to {level}"
 
 
 def fit_document(series: Series, specs: Sequence[EffectSpec],

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from antiswing.cli import UsageError, print_json
 
-ACTIONS = ("compare", "diagnose", "fit", "effects")
+ACTIONS = ("compare", "diagnose", "fit", "effects", "excite")
 
 
 def register(subparsers) -> None:
@@ -18,7 +18,9 @@ def register(subparsers) -> None:
                     "inputs over a horizon; `diagnose` adds residual analysis and ranks the "
                     "effects of the vocabulary by how much error they remove on held-out "
                     "data; `fit` fits the listed effects and shows the error ladder; "
-                    "`effects` lists the vocabulary.")
+                    "`effects` lists the vocabulary; `excite` makes a lab-like identification "
+                    "run (PD tracking of the references (39), (41)) on the simulated crane, "
+                    "optionally with hidden effects the sidecar does not mention.")
     parser.add_argument("action", choices=ACTIONS)
     parser.add_argument("recording", nargs="?", type=Path, metavar="REC.csv",
                         help="recording (CONTRACTS §2); its sidecar gives the crane parameters")
@@ -31,6 +33,13 @@ def register(subparsers) -> None:
     parser.add_argument("--plots", type=Path, default=None, metavar="DIR",
                         help="also write pictures (PNG) into DIR")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
+    excite = parser.add_argument_group("excite")
+    excite.add_argument("--out", type=Path, metavar="REC.csv", help="recording to write")
+    excite.add_argument("--hidden", default="", metavar="LIST",
+                        help="effects the simulated crane has, at their typical values; "
+                             "written nowhere in the recording (a blind test)")
+    excite.add_argument("--seconds", type=float, default=60.0, help="length of the run")
+    excite.add_argument("--seed", type=int, default=0, help="seed of the encoder noise")
     parser.set_defaults(func=run)
 
 
@@ -47,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.action == "effects":
         return _effects(args)
+    if args.action == "excite":
+        return _excite(args)
     if args.recording is None:
         raise UsageError(f"model {args.action} needs a recording REC.csv")
     horizon = DEFAULT_HORIZON_S if args.horizon is None else args.horizon
@@ -130,4 +141,25 @@ def _effects(args) -> int:
         axes = ",".join(entry["axes"]) or "-"
         params = ", ".join(f"{p['name']} [{p['unit']}]" for p in entry["params"])
         print(f"{entry['effect']:28s} {axes:18s} {params}\n    {entry['physics']}")
+    return 0
+
+
+def _excite(args) -> int:
+    from antiswing.ident import synth
+    from antiswing.sim.effects import parse_effects
+    from antiswing.sim.params import default_config, load_config
+    from antiswing.sim.recording import write_recording
+
+    if args.out is None:
+        raise UsageError("model excite needs --out REC.csv")
+    if not (args.seconds >= 5.0):
+        raise UsageError(f"--seconds must be at least 5, got {args.seconds}")
+    config = load_config(args.config) if args.config else default_config()
+    hidden = parse_effects(args.hidden)
+    columns = synth.generate(config, hidden, seconds=args.seconds, seed=args.seed)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_recording(args.out, columns, config, {
+        "controller": "PD tracking of eqs. (39), (41) with light anti-swing feedback",
+        "notes": "synthetic identification run"})
+    print(args.out)
     return 0

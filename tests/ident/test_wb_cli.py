@@ -80,6 +80,7 @@ def test_effects_lists_the_vocabulary(capsys):
     (["model", "compare", "{rec}", "--model", "wobble"], 1, "unknown effect 'wobble'"),
     (["model", "compare", "{missing}"], 1, "no such file"),
     (["model", "diagnose"], 2, "needs a recording"),
+    (["model", "excite", "--seconds", "20"], 2, "needs --out"),
     (["identify", "friction", "{rec}", "--zero-band", "-1"], 2, "--zero-band must be"),
 ])
 def test_usage_and_runtime_errors_are_one_line(capsys, tilted, tmp_path, argv, code, message):
@@ -100,3 +101,14 @@ def test_a_recording_without_a_column_is_refused(capsys, tmp_path, config):
                               for line in text) + "\n")
     assert main(["model", "compare", str(path)]) == 1
     assert "theta" in capsys.readouterr().err
+
+
+def test_excite_writes_a_blind_identification_run(capsys, tmp_path):
+    out = tmp_path / "runs" / "blind.csv"
+    assert main(["model", "excite", "--hidden", "rail_tilt", "--seconds", "12",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    sidecar = json.loads(out.with_suffix(".json").read_text())
+    assert "effects" not in sidecar and "tilt" not in json.dumps(sidecar)
+    doc = run_json(capsys, "model", "diagnose", str(out))
+    assert doc["missing"][:1] == ["rail_tilt:x"]
