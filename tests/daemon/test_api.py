@@ -313,3 +313,32 @@ def test_identification_run_ends_with_the_friction_fit(tmp_path):
     assert fit["coulomb_pos_v"] == pytest.approx(0.9, rel=0.3)
     assert fit["coulomb_neg_v"] == pytest.approx(0.9, rel=0.3)
     assert fit["viscous_pos_vs"] == pytest.approx(1.5, rel=0.3)
+
+
+def test_anti_swing_controller_selected_over_rest_damps_the_residual_swing(tmp_path):
+    """The paper's point (Figs. 13-15): after the same translation, the delayed-feedback
+    controller leaves far less swing than the tracking PD alone."""
+    service = make_service(tmp_path)
+
+    async def residual(client, name):
+        chosen = await client.put("/api/controller", headers=AUTH, json={
+            "name": name, "params": {"friction_compensation": True}})
+        assert chosen.status_code == 200, chosen.text
+        there_and_back = 0.3 if name == "pd" else -0.3
+        response = await client.post("/api/maneuver", headers=AUTH,
+                                     json={"kind": "translate", "x_m": there_and_back})
+        assert response.status_code == 200, response.text
+        await until(lambda: service.runs.active is None, service)
+        await asyncio.to_thread(service.recorder.wait)
+        rec = read_recording(tmp_path / f"{response.json()['recording']}.csv")
+        after = rec.t - rec.meta["start_t"] > PERIOD + 2 * PERIOD   # the last period recorded
+        return np.abs(rec["phi"][after]).max()
+
+    async def scenario():
+        async with api(service) as client:
+            await enable(client)
+            return await residual(client, "pd"), await residual(client, "delay")
+
+    pd_swing, delay_swing = run(scenario())
+    assert pd_swing > 0.01
+    assert delay_swing < 0.5 * pd_swing
