@@ -42,6 +42,8 @@ def _driver_options(args) -> dict:
     if args.driver == "sim":
         if args.device:
             raise UsageError("--device is for --driver serial")
+        if args.noise_counts and args.sensors == "ideal":
+            raise UsageError("--noise-counts needs --sensors realistic")
         return {"sensors": args.sensors, "noise_counts": args.noise_counts,
                 "effects": parse_effects(args.effects)}
     if not args.device:
