@@ -18,6 +18,7 @@ from typing import Any
 from fastapi import Depends, FastAPI, Header, Request, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
+from pydantic import ValidationError
 
 from antiswing import __version__
 from antiswing.daemon import schemas
@@ -117,12 +118,20 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
             return lease.describe()
 
     def routes_motion() -> None:
-        @app.post("/api/estop")
-        async def estop(body: schemas.StopBody | None = None) -> dict[str, Any]:
-            """Always accepted: no token, no lease (anyone who sees danger may stop the crane)."""
-            body = body or schemas.StopBody()
+        @app.post("/api/estop", openapi_extra={"requestBody": {"required": False, "content": {
+            "application/json": {"schema": schemas.StopBody.model_json_schema()}}}})
+        async def estop(request: Request) -> dict[str, Any]:
+            """Always accepted: no token, no lease (anyone who sees danger may stop the crane),
+            and a body that cannot be read still stops it, as an emergency stop."""
+            raw, note = await request.body(), None
+            try:
+                body = schemas.StopBody.model_validate_json(raw) if raw.strip() \
+                    else schemas.StopBody()
+            except ValidationError as exc:
+                body = schemas.StopBody(reason="e-stop with an unreadable body")
+                note = f"body ignored: {exc.errors()[0]['msg']}"
             service.stop_now(StopKind(body.kind), body.reason)
-            return service.safety.describe()
+            return {**service.safety.describe(), "note": note}
 
         @app.post("/api/reset", dependencies=[Depends(operator)])
         async def reset() -> dict[str, Any]:

@@ -182,3 +182,18 @@ def test_shutdown_leaves_the_driver_safe_and_the_recording_closed(tmp_path):
     sidecar = json.loads((tmp_path / f"{name}.json").read_text())
     assert sidecar["recording"]["error"] == "daemon shut down"
     assert sidecar["recording"]["rows"] > 40
+
+
+@pytest.mark.parametrize("body", ['{"kind": "panic"}', "not json", '{"reason": 5}', ""])
+def test_estop_with_an_unreadable_body_still_stops_the_crane(tmp_path, body):
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            return await client.post("/api/estop", content=body,
+                                     headers={"content-type": "application/json"})
+
+    response = run(scenario())
+    assert response.status_code == 200 and response.json()["latched"]
+    assert response.json()["kind"] == "emergency"
+    assert (response.json()["note"] is None) == (body == "")
