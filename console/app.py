@@ -16,7 +16,7 @@ from typing import Callable
 import viser
 
 from antiswing.console.client import DaemonClient, TelemetryStream
-from antiswing.console.panels import Panels, format_status
+from antiswing.console.panels import Panels
 from antiswing.console.plots import recording_from_csv, swing_summary
 from antiswing.console.scene import CraneDimensions, CraneScene
 from antiswing.errors import AntiswingError, ConflictError, InputError
@@ -113,11 +113,11 @@ class Console:
             self.status = self.client.status()
         except AntiswingError as exc:
             self.status = None
-            self.panels.status.content = format_status(None, False, False, str(exc))
+            self.panels.show_status(None, False, False, str(exc))
             return
         lease = self.status["lease"]
         mine = self.client.lease is not None and lease["client"] == self.client.client_name
-        self.panels.status.content = format_status(self.status, mine, self.telemetry.connected)
+        self.panels.show_status(self.status, mine, self.telemetry.connected)
         self.panels.set_controllers(self.status["controller"].get("available", []))
         self._follow_runs(self.status.get("run") or {})
 

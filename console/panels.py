@@ -76,9 +76,7 @@ def format_status(status: dict | None, lease_mine: bool, telemetry_ok: bool,
 class Panels:
     def __init__(self, gui, actions) -> None:
         self.gui, self.actions = gui, actions
-        self.estop = gui.add_button("E-STOP", color="red", icon=viser.Icon.HAND_STOP,
-                                    hint="Emergency stop: always accepted, no token needed")
-        self.estop.on_click(lambda event: self._do(event, actions.estop, "E-stop latched"))
+        self._stop_panel(gui)
         self.status = gui.add_markdown("**Connecting to the daemon…**")
         self.message = gui.add_markdown("")
         self._control_folder(gui)
@@ -89,6 +87,18 @@ class Panels:
         self._plots_panel(gui)
 
     # --- building --------------------------------------------------------------------------
+    def _stop_panel(self, gui) -> None:
+        """The E-STOP in a small window of its own over the 3D view: it never scrolls away
+        with the controls, whatever folder is open."""
+        panel = gui.add_panel()
+        with panel.add_tab("Safety", viser.Icon.ALERT_OCTAGON):
+            self.estop = gui.add_button("E-STOP", color="red", icon=viser.Icon.HAND_STOP,
+                                        hint="Emergency stop: always accepted, no token needed")
+            self.stop_state = gui.add_markdown("E-stop: …")
+        self.estop.on_click(lambda event: self._do(event, self.actions.estop, "E-stop latched"))
+        # bottom left of the 3D view: notifications pop up top left, the axes gizmo sits in the corner
+        panel.float(x=90, y=-15, width=230, height=125)
+
     def _button(self, label: str, action: Callable[[], Any], done: str, **style):
         button = self.gui.add_button(label, **style)
         button.on_click(lambda event: self._do(event, action, done))
@@ -185,6 +195,12 @@ class Panels:
                                               auto_close_seconds=8.0)
         else:
             self.message.content = f"✓ {done}"
+
+    def show_status(self, status: dict | None, lease_mine: bool, telemetry_ok: bool,
+                    unreachable: str | None = None) -> None:
+        self.status.content = format_status(status, lease_mine, telemetry_ok, unreachable)
+        self.stop_state.content = "E-stop: " + (_stop_line(status["stop"]) if status
+                                                else "**daemon unreachable**")
 
     def set_controllers(self, names: list[str]) -> None:
         if tuple(names) != tuple(self.controller.options) and names:

@@ -72,16 +72,34 @@ def click(page, name: str) -> None:
     page.get_by_role("button", name=name).click()
 
 
+def on_top_in_view(page, locator) -> bool:
+    """The element is inside the viewport and nothing covers its centre."""
+    box = locator.bounding_box()
+    size = page.viewport_size
+    if box is None or box["x"] < 0 or box["y"] < 0 or box["x"] + box["width"] > size["width"] \
+            or box["y"] + box["height"] > size["height"]:
+        return False
+    return locator.evaluate("(el, [x, y]) => el.contains(document.elementFromPoint(x, y))",
+                            [box["x"] + box["width"] / 2, box["y"] + box["height"] / 2])
+
+
 @pytest.mark.slow
 def test_the_page_shows_the_estop_and_clicking_it_latches_the_daemons_stop(page, fresh_daemon):
     daemon = fresh_daemon
     assert not daemon.status()["stop"]["latched"]
-    assert page.get_by_role("button", name="E-STOP").is_visible()
+    estop = page.get_by_role("button", name="E-STOP")
+    assert on_top_in_view(page, estop)
+    for folder in ("Jog", "Identification", "Recordings"):   # open everything, scroll down
+        page.get_by_text(folder, exact=True).click()
+    page.get_by_role("button", name="Plot", exact=True).scroll_into_view_if_needed()
+    assert on_top_in_view(page, estop)
     click(page, "E-STOP")
     stop = wait_for(lambda: daemon.status()["stop"]["latched"] and daemon.status()["stop"],
                     "the e-stop to latch")
     assert stop["kind"] == "emergency" and "console" in stop["reason"]
-    page.get_by_text("LATCHED", exact=True).wait_for(timeout=10_000)   # and the status says so
+    page.get_by_text("LATCHED", exact=True).first.wait_for(timeout=10_000)   # the status says so
+    for folder in ("Jog", "Identification", "Recordings"):   # close them again
+        page.get_by_text(folder, exact=True).click()
 
 
 @pytest.mark.slow
@@ -119,6 +137,7 @@ def test_a_held_jog_moves_the_trolley_and_letting_go_stops_it(page, fresh_daemon
     click(page, "Enable drives")
     wait_for(lambda: daemon.status()["driver"]["state"] == "enabled", "the drives to enable")
     page.get_by_text("Jog", exact=True).click()           # open the folder
+    page.get_by_role("button", name="Trolley in (−x)").scroll_into_view_if_needed()
     button = page.get_by_role("button", name="Trolley in (−x)")
     button.hover()
     page.mouse.down()
