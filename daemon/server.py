@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import os
 import socket
 import threading
@@ -53,6 +54,10 @@ def build(service: CraneService, token: str):
         # Building the OpenAPI document holds the GIL in pydantic-core for ~0.1 s: done now,
         # before the loop ticks, not on the first GET /openapi.json in the middle of a run.
         app.openapi()
+        # Everything built so far lives as long as the daemon: keep it out of the cyclic
+        # collector's scans, whose pauses would otherwise grow with it.
+        gc.collect()
+        gc.freeze()
         service.telemetry.bind(asyncio.get_running_loop())
         control.start()
         try:

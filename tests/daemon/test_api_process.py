@@ -89,3 +89,19 @@ def test_sigterm_stops_safely_and_closes_the_recording(daemon):
     assert daemon.proc.wait(20) == 0
     rec = read_recording(daemon.data / f"{name}.csv")
     assert rec.meta["error"] == "daemon shut down" and rec.meta["rows"] == len(rec.t)
+
+
+@pytest.mark.parametrize("argv, status, words", [
+    (["daemon", "--driver", "serial"], 2, "needs --device"),
+    (["daemon", "--device", "/dev/ttyUSB0"], 2, "--device is for --driver serial"),
+    (["daemon", "--port", "70000"], 2, "--port"),
+    (["daemon", "--sensors", "ideal", "--noise-counts", "2"], 2, "realistic"),
+    (["daemon", "--effects", "nope"], 1, "unknown effect 'nope'"),
+    (["daemon", "--config", "/nonexistent/crane.json"], 1, "/nonexistent/crane.json"),
+])
+def test_bad_command_lines_fail_before_anything_starts(tmp_path, capsys, argv, status, words):
+    from antiswing.cli import main
+
+    argv = argv + ["--token-file", str(tmp_path / "token"), "--data-dir", str(tmp_path / "d")]
+    assert main(argv) == status
+    assert words in capsys.readouterr().err
