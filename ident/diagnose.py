@@ -87,10 +87,11 @@ def candidates(model: CraneModel) -> list[EffectSpec]:
 
 def cross_validate(series: Series, base: CraneModel, specs: tuple[EffectSpec, ...],
                    wins: Windows, spread: np.ndarray, base_sse: np.ndarray,
-                   screen: float = 0.0) -> Scored:
+                   screen: float = 0.0, start: np.ndarray | None = None) -> Scored:
     """Fit `specs` on each fold (its most informative windows by the base model's per-window
     error `base_sse`), predict the other; the held-out error of every window. The second
-    fold's fit starts from the first's (the same physics, other windows)."""
+    fold's fit starts from the first's (the same physics, other windows); `start`, when given,
+    is where the first fold's starts (fits of the same effects on other windows)."""
     fold = fold_of(len(wins.starts))
     free = Free(specs)
     sse = np.empty(len(wins.starts))
@@ -100,8 +101,8 @@ def cross_validate(series: Series, base: CraneModel, specs: tuple[EffectSpec, ..
     for k in (0, 1):
         train = informative(Windows(wins.starts[fold == k], wins.length), base_sse[fold == k])
         test = Windows(wins.starts[fold != k], wins.length)
-        start = thetas[0] if thetas else None
-        result = fit(series, Objective(series, base, free, train, spread), start, screen,
+        first = thetas[0] if thetas else start
+        result = fit(series, Objective(series, base, free, train, spread), first, screen,
                      hints)
         rows = np.flatnonzero(fold != k)
         pred[rows], sse[rows] = Objective(series, base, free, test, spread).evaluate(result.theta)
@@ -177,7 +178,8 @@ def _confirm(series: Series, base: CraneModel, ranked: list[Scored], wins: Windo
     for item in others[:MAX_CONFIRM]:
         if progress:
             progress(f"confirming {item.spec.label} on top of {top.spec.label}")
-        both = cross_validate(series, base, (top.spec, item.spec), wins, spread, base_sse)
+        both = cross_validate(series, base, (top.spec, item.spec), wins, spread, base_sse,
+                              start=np.concatenate([top.theta, item.theta]))
         if reduction(both.held_out_sse, top.held_out_sse) < MIN_REDUCTION \
                 or f_test_p(both.held_out_sse, top.held_out_sse, len(item.theta)) > MAX_P:
             item.significant = False
