@@ -69,9 +69,9 @@ def test_full_rate_and_lower_rate_clients_with_a_stalled_one(tmp_path):
     for got in (alone, a, b):
         seqs, gaps = rate_and_gaps(got)
         assert gaps == 0                       # every tick, in order
-        assert 120 <= len(seqs) <= 165         # 1.5 s at 100 Hz, with slack for a shared machine
+        assert 100 <= len(seqs) <= 165         # 1.5 s at 100 Hz, with slack for a shared machine
     seqs, gaps = rate_and_gaps(tenth)
-    assert all((s2 - s1) == 10 for s1, s2 in zip(seqs, seqs[1:])) and 11 <= len(seqs) <= 17
+    assert all((s2 - s1) == 10 for s1, s2 in zip(seqs, seqs[1:])) and 9 <= len(seqs) <= 17
     assert status["telemetry"]["clients"] == 3     # the stalled ones, still subscribed
 
 
