@@ -18,6 +18,7 @@ from antiswing.sim.sensors import encoder_resolutions
 RESOLUTION = encoder_resolutions()
 MAX_LAG = 25
 BAND_Z = 2.576  # two-sided 99 % of a normal: MATLAB resid's confidence band
+WHITE_LAGS = 10
 BINS = 8
 EDGE_SAMPLES = 6  # smoothed accelerations are one-sided there
 
@@ -53,6 +54,22 @@ def resid(errors: np.ndarray, inputs: np.ndarray) -> dict:
             out["cross_correlation"][f"{name}~{u_name}"] = {
                 "values": cross.round(4).tolist(),
                 "outside_band": float(np.mean(np.abs(cross) > band))}
+    return out
+
+
+def whiteness(errors: np.ndarray, max_lag: int = WHITE_LAGS) -> dict:
+    """Whiteness of the horizon-ahead prediction errors: the error at the end of each window
+    (W, 4), one value per window. With the right model they are independent (each comes from
+    its own restart's noise); a missing effect makes them follow the operating cycle. White
+    when no channel has more than one lag of 1..max_lag outside the 99 % band."""
+    lags = np.arange(1, max(2, min(max_lag, len(errors) // 4) + 1))
+    band = BAND_Z / np.sqrt(len(errors))
+    out = {"lags": lags.tolist(), "band_99": float(band), "channels": {}}
+    for c, name in enumerate(CHANNELS):
+        auto = correlation(errors[:, c], errors[:, c], lags)
+        out["channels"][name] = {"values": auto.round(4).tolist(),
+                                 "lags_outside_band": int(np.sum(np.abs(auto) > band))}
+    out["white"] = all(entry["lags_outside_band"] <= 1 for entry in out["channels"].values())
     return out
 
 

@@ -87,6 +87,7 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     ranked, _ = dg.rank(series, model, wins, progress)
     docs = [dg.candidate_document(item, series, wins) for item in ranked]
     floor = residuals.noise_floor(series, model, wins, spread)
+    white = residuals.whiteness(weighted[:, -1, :])
     return {
         "model": model.labels, "horizon_s": horizon_s, **summary,
         **({"params": params} if params else {}),
@@ -94,10 +95,11 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
         "missing": [d["effect"] if d["axis"] is None else f"{d['effect']}:{d['axis']}"
                     for d in docs if d["significant"]],
         "noise_floor": floor,
-        "verdict": _verdict(docs, summary["normalised_error"], floor),
+        "verdict": _verdict(docs, summary["normalised_error"], floor, white, horizon_s),
         "residuals": {
             "resid": residuals.resid(weighted.reshape(-1, 4),
                                      series.u[wins.samples().ravel()]),
+            "horizon_whiteness": white,
             "against_states": residuals.against_states(series, model),
             "regimes": residuals.regimes(series, wins, weighted),
             "worst_windows": residuals.worst_windows(series, wins, sse),
@@ -109,12 +111,16 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     }
 
 
-def _verdict(docs: list[dict], error: float, floor: float) -> str:
+def _verdict(docs: list[dict], error: float, floor: float, white: dict,
+             horizon_s: float) -> str:
     significant = [d for d in docs if d["significant"]]
     level = f"{error / floor:.1f}× the sensor-noise floor ({floor:.4f})"
     if not significant:
-        return (f"no effect is significant: the model predicts to {level}; what remains is "
-                f"the sensor noise and the restart error it causes")
+        errors = (f"the {horizon_s:g} s-ahead prediction errors are "
+                  + ("white" if white["white"] else "not white, yet no effect of the "
+                     "vocabulary explains them"))
+        return (f"no effect is significant: {errors}, and the model predicts to {level}; "
+                f"what remains is the sensor noise and the restart error it causes")
     top = significant[0]
     name = top["effect"] + (f":{top['axis']}" if top["axis"] else "")
     text = (f"missing: {name} removes {100 * top['error_reduction']:.0f} % of the error on "

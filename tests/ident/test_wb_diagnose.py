@@ -42,7 +42,9 @@ def test_nothing_is_significant_when_nothing_is_missing(clean, recordings):
         doc = workbench.diagnose(series)
         assert doc["missing"] == []
         assert max(c["error_reduction"] for c in doc["candidates"]) < 0.03
-        assert doc["verdict"].startswith("no effect is significant")
+        assert doc["verdict"].startswith("no effect is significant: the 1 s-ahead "
+                                         "prediction errors are white")
+        assert doc["residuals"]["horizon_whiteness"]["white"]
         # the model predicts to within twice what sensor noise alone costs
         assert doc["normalised_error"] < 2.0 * doc["noise_floor"]
 

@@ -70,3 +70,12 @@ def test_regime_shares_and_worst_windows(config, recordings):
     worst = residuals.worst_windows(series, *_window_errors(series, model)[::2])
     assert worst[0]["error_share"] >= worst[1]["error_share"] >= worst[2]["error_share"]
     assert worst[0]["error_share"] == pytest.approx(max(sse) / sse.sum())
+
+
+def test_horizon_errors_are_white_only_when_nothing_is_missing(config, recordings):
+    model = CraneModel.from_config(config)
+    _, clean_errors, _ = _window_errors(recordings(seconds=60.0), model)
+    tilted = recordings([make_spec(get("rail_tilt"), "x", {"tilt_rad": 0.01})], seconds=60.0)
+    _, tilted_errors, _ = _window_errors(tilted, model)
+    assert residuals.whiteness(clean_errors[:, -1, :])["white"]
+    assert not residuals.whiteness(tilted_errors[:, -1, :])["white"]
