@@ -161,6 +161,16 @@ class DaemonClient:
         return f"{ws_base}/api/telemetry?rate={rate_hz:g}"
 
 
+SAMPLE_KEYS = ("t", "x", "gamma", "phi", "theta")
+
+
+def _is_sample(frame) -> bool:
+    """A frame the scene can pose: a dict with a number for every SAMPLE_KEYS field."""
+    return isinstance(frame, dict) and all(
+        isinstance(frame.get(key), (int, float)) and not isinstance(frame.get(key), bool)
+        for key in SAMPLE_KEYS)
+
+
 class TelemetryStream(threading.Thread):
     """Receives telemetry frames at `rate_hz` into a bounded history; reconnects when cut.
 
@@ -175,6 +185,7 @@ class TelemetryStream(threading.Thread):
         self.latest: dict | None = None
         self.connected = False
         self.frames = 0
+        self.bad_frames = 0
         self.error: str | None = None
         self._halt = threading.Event()
 
@@ -195,8 +206,15 @@ class TelemetryStream(threading.Thread):
                 message = ws.recv(timeout=0.5)
             except TimeoutError:
                 continue
-            frame = json.loads(message)
-            if "t" not in frame:    # a {"dropped": n} notice, not a sample
+            try:
+                frame = json.loads(message)
+            except ValueError:      # one garbled frame must not end the stream
+                self.bad_frames += 1
+                continue
+            if isinstance(frame, dict) and frame.keys() == {"dropped"}:   # a loss notice
+                continue
+            if not _is_sample(frame):
+                self.bad_frames += 1
                 continue
             self.latest = frame
             self.history.append(frame)

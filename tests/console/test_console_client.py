@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import threading
 import time
 
 import pytest
@@ -112,3 +114,29 @@ def test_an_identification_fit_is_shown_per_axis():
     text = format_fit({"x": {"params": {"coulomb_pos_v": 0.91, "viscous_neg_vs": 5.98},
                              "fit_percent": 93.2}, "gamma": {"fit": None, "error": "x"}})
     assert "coulomb_pos_v = 0.91" in text and "93.2 %" in text and "**gamma:**" in text
+
+
+def test_garbled_telemetry_frames_are_counted_and_skipped_not_fatal():
+    from websockets.sync.server import serve
+    good = {"t": 1.0, "x": 0.3, "gamma": 0.0, "phi": 0.01, "theta": 0.0, "L": 0.9, "seq": 7}
+    messages = ["not json", '{"dropped": 3}', '{"t": 1.0, "x": 0.3}', '[1, 2]',
+                '{"t": 1.0, "x": "far", "gamma": 0, "phi": 0, "theta": 0}', json.dumps(good)]
+
+    def handler(ws):
+        for message in messages:
+            ws.send(message)
+        ws.recv()   # stay open until the client leaves
+
+    with serve(handler, "127.0.0.1", 0) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        stream = TelemetryStream(f"ws://127.0.0.1:{server.socket.getsockname()[1]}/")
+        stream.start()
+        try:
+            deadline = time.monotonic() + 10
+            while stream.latest is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert stream.latest == good and stream.frames == 1
+            assert stream.bad_frames == 4 and stream.is_alive()
+        finally:
+            stream.stop()
+            server.shutdown()
