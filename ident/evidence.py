@@ -12,30 +12,48 @@ _DRIVE = {"x": ("trolley", "force", "m/s", "m"), "gamma": ("jib", "torque", "rad
 _SWING = {"phi": "in-plane swing φ", "theta": "out-of-plane swing θ"}
 
 
-def _asymmetric(spec, series):
+def _missing_friction(series, residual, axis):
+    """Per moving sample: (speed, missing friction [V]) — the residual drive force of the base
+    model against the motion (friction the model lacks is a force against the motion)."""
+    c = 0 if axis == "x" else 1
+    v = series.yd[:, c]
+    moving = np.abs(v) > 2e-3
+    return v[moving], -residual[moving, c] * np.sign(v[moving])
+
+
+def _asymmetric(spec, series, residual):
     part, what, _, _ = _DRIVE[spec.axis]
     dc, db = spec.values["delta_coulomb_v"], spec.values["delta_viscous_vs"]
     more = "+" if dc > 0 else "−"
-    return (f"residual {part} friction differs with the direction of motion: Coulomb level "
+    v, missing = _missing_friction(series, residual, spec.axis)
+    return (f"residual {part} friction differs with the direction of motion (measured: "
+            f"{missing[v > 0].mean():+.2f} V moving toward +{spec.axis}, "
+            f"{missing[v < 0].mean():+.2f} V toward −{spec.axis}): Coulomb level "
             f"{abs(2 * dc):.2f} V and viscous {abs(2 * db):.2f} V/unit higher moving toward "
             f"{more}{spec.axis}: friction is direction-dependent, eq. (18)")
 
 
-def _stiction(spec, series):
+def _stiction(spec, series, residual):
     part = _DRIVE[spec.axis][0]
     return (f"the {part} stays stuck at reversals longer than the model lets it: it breaks "
             f"away only {spec.values['excess_v']:.2f} V above the Coulomb level, then friction "
             f"drops at once: stiction, eqs. (19)-(20)")
 
 
-def _stribeck(spec, series):
+def _stribeck(spec, series, residual):
     part, what, unit, _ = _DRIVE[spec.axis]
-    return (f"residual {part} {what} rises toward zero speed: friction is "
+    scale = spec.values["stribeck_speed"]
+    v, missing = _missing_friction(series, residual, spec.axis)
+    slow, fast = missing[np.abs(v) < scale], missing[np.abs(v) > 3 * scale]
+    measured = (f" (measured: {slow.mean():+.2f} V below {scale:.2g} {unit}, "
+                f"{fast.mean():+.2f} V above {3 * scale:.2g} {unit})"
+                if slow.size and fast.size else "")
+    return (f"residual {part} {what} rises toward zero speed{measured}: friction is "
             f"{spec.values['static_excess_v']:.2f} V above Coulomb at rest and falls over "
-            f"{spec.values['stribeck_speed']:.3g} {unit}: friction falls with speed, Stribeck")
+            f"{scale:.3g} {unit}: friction falls with speed, Stribeck")
 
 
-def _position(spec, series):
+def _position(spec, series, residual):
     part, what, _, unit = _DRIVE[spec.axis]
     return (f"residual {part} {what} peaks at one place along the travel: "
             f"{spec.values['bump_v']:+.2f} V of extra friction at {spec.values['position']:.3g} "
@@ -43,16 +61,22 @@ def _position(spec, series):
             f"(wear or a tight spot)")
 
 
-def _tilt(spec, series):
+def _tilt(spec, series, residual):
     tilt = spec.values["tilt_rad"]
-    g = series.config.crane.gravity_ms2
-    volts = g * math.sin(tilt) / series.config.crane.motor_gain_x
+    crane = series.config.crane
+    # gravity along the tilted jib pulls on trolley and load alike; the drive pushes M only
+    volts = ((crane.trolley_mass_kg + crane.load_mass_kg) / crane.trolley_mass_kg
+             * crane.gravity_ms2 * math.sin(tilt) / crane.motor_gain_x)
     toward = "+x (outward)" if tilt > 0 else "−x (inward)"
+    v = series.yd[:, 0]
+    force = residual[:, 0]
     return (f"residual trolley force is a constant {volts:+.2f} V toward {toward} whatever the "
-            f"speed and direction: gravity pulls along a jib tilted by {math.degrees(tilt):.2f}°")
+            f"speed and direction (measured: {force[v > 2e-3].mean():+.2f} V moving out, "
+            f"{force[v < -2e-3].mean():+.2f} V moving in): gravity pulls along a jib tilted "
+            f"by {math.degrees(tilt):.2f}°")
 
 
-def _damping(spec, series):
+def _damping(spec, series, residual):
     c = spec.values["damping_per_s"]
     half = 2.0 * math.log(2.0) / c if c > 0 else math.inf
     return (f"the {_SWING[spec.axis]} loses energy the model keeps: a residual torque "
@@ -60,25 +84,25 @@ def _damping(spec, series):
             f"{half:.0f} s): linear swing damping")
 
 
-def _drag(spec, series):
+def _drag(spec, series, residual):
     k = spec.values["drag_per_rad"]
     return (f"the {_SWING[spec.axis]} residual grows with the square of the swing rate "
             f"(k = {k:.3g} 1/rad): large swings decay faster than small ones, aerodynamic drag")
 
 
-def _delay(spec, series):
+def _delay(spec, series, residual):
     part = _DRIVE[spec.axis][0]
     return (f"the {part} responds to the command {1000 * spec.values['delay_s']:.0f} ms late, "
             f"with the response's shape unchanged: a transport delay in the drive")
 
 
-def _lag(spec, series):
+def _lag(spec, series, residual):
     part = _DRIVE[spec.axis][0]
     return (f"the {part}'s acceleration rises over {1000 * spec.values['tau_s']:.0f} ms after a "
             f"command step instead of at once: a first-order lag of the drive")
 
 
-def _saturation(spec, series):
+def _saturation(spec, series, residual):
     part = _DRIVE[spec.axis][0]
     axis = 0 if spec.axis == "x" else 1
     level = spec.values["level_v"]
@@ -87,7 +111,7 @@ def _saturation(spec, series):
             f"({100 * share:.0f} % of the samples are above): the amplifier clips")
 
 
-def _offset(spec, series):
+def _offset(spec, series, residual):
     offset = spec.values["offset"]
     unit = "m" if spec.axis == "x" else "rad"
     return (f"the {spec.axis} measurement is shifted by a constant {offset:+.4g} {unit}: the "
@@ -95,7 +119,7 @@ def _offset(spec, series):
             f"initialisation)")
 
 
-def _cable(spec, series):
+def _cable(spec, series, residual):
     nominal = series.config.crane.cable_length_m
     real = nominal + spec.values["delta_m"]
     g = series.config.crane.gravity_ms2
@@ -104,7 +128,7 @@ def _cable(spec, series):
             f"{nominal:.3f} m")
 
 
-def _backlash(spec, series):
+def _backlash(spec, series, residual):
     return (f"after each reversal of the slewing command the jib coasts for a moment with no "
             f"drive torque: the gear has {1000 * spec.values['dead_band_rad']:.1f} mrad of play "
             f"that the motor must cross first (backlash)")
@@ -119,10 +143,12 @@ _SENTENCES = {
 }
 
 
-def sentence(spec: EffectSpec, series) -> str:
-    """The evidence for a fitted effect; effects without a sentence say their physics."""
+def sentence(spec: EffectSpec, series, residual: np.ndarray) -> str:
+    """The evidence for a fitted effect, quoting the fit and, where it shows directly, the
+    base model's equation residual (N, 4) (residuals.equation_residuals); effects without a
+    sentence say their physics."""
     writer = _SENTENCES.get(spec.effect.name)
-    return writer(spec, series) if writer else spec.effect.physics
+    return writer(spec, series, residual) if writer else spec.effect.physics
 
 
 # Pairs that predict alike on ordinary closed-loop data, and the experiment that separates them.

@@ -85,7 +85,8 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     summary, (wins, spread, sse, pred) = _prediction_summary(series, model, horizon_s)
     weighted = (pred - series.y[wins.samples()]) / spread
     ranked, _ = dg.rank(series, model, wins, progress)
-    docs = [dg.candidate_document(item, series, wins) for item in ranked]
+    miss = residuals.equation_residuals(series, model)
+    docs = [dg.candidate_document(item, series, wins, miss) for item in ranked]
     floor = residuals.noise_floor(series, model, wins, spread)
     white = residuals.whiteness(weighted[:, -1, :])
     return {

@@ -82,3 +82,18 @@ def test_lookalikes_are_paired_only_when_neither_is_better_window_by_window():
     better = _scored(("rail_tilt", sse), 0.9), _scored(("asym", sse * 1.5), 0.85)
     dg._mark_lookalikes(list(better))
     assert better[0].lookalikes == []
+
+
+def test_evidence_quotes_a_measured_residual_that_agrees_with_the_fit(recordings):
+    """The tilt's fitted force and the base model's measured residual force are independent
+    readings of the same thing (one from the prediction-error fit, one from the equation
+    residual at the measured states): they agree."""
+    import re
+
+    series = recordings([make_spec(get("rail_tilt"), "x", {"tilt_rad": 0.02})])
+    doc = workbench.diagnose(series)
+    text = next(c["evidence"] for c in doc["candidates"] if c["effect"] == "rail_tilt")
+    fitted = float(re.search(r"constant ([+-]\d+\.\d+) V", text).group(1))
+    measured = [float(v) for v in re.findall(r"([+-]\d+\.\d+) V moving", text)]
+    assert len(measured) == 2
+    assert all(abs(m - fitted) < 0.05 for m in measured)
