@@ -115,10 +115,15 @@ class Console:
             self.status = None
             self.panels.show_status(None, False, False, str(exc))
             return
-        lease = self.status["lease"]
-        mine = self.client.lease is not None and lease["client"] == self.client.client_name
-        self.panels.show_status(self.status, mine, self.telemetry.connected)
-        self.panels.set_controllers(self.status["controller"].get("available", []))
+        try:
+            lease = self.status["lease"]
+            mine = self.client.lease is not None and lease["client"] == self.client.client_name
+            self.panels.show_status(self.status, mine, self.telemetry.connected)
+            self.panels.set_controllers(self.status["controller"].get("available", []))
+        except (KeyError, TypeError, AttributeError) as exc:
+            # a daemon of another version: say so rather than let the console die
+            self.panels.show_status(None, False, False, f"unexpected status document ({exc!r})")
+            return
         self._follow_runs(self.status.get("run") or {})
 
     def _keep_lease(self) -> None:

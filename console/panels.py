@@ -51,10 +51,10 @@ def _loop_line(loop: dict) -> str:
 
 
 def format_status(status: dict | None, lease_mine: bool, telemetry_ok: bool,
-                  unreachable: str | None = None) -> str:
+                  why_none: str | None = None) -> str:
     """The status panel's markdown for a GET /api/status document."""
     if status is None:
-        return f"**Daemon unreachable**  \n{unreachable or 'no answer yet'}"
+        return f"**No status from the daemon**  \n{why_none or 'no answer yet'}"
     driver, sample = status["driver"], status.get("sample") or {}
     controller = status.get("controller", {})
     lines = [f"**Mode:** {status['mode']}",
@@ -197,10 +197,10 @@ class Panels:
             self.message.content = f"✓ {done}"
 
     def show_status(self, status: dict | None, lease_mine: bool, telemetry_ok: bool,
-                    unreachable: str | None = None) -> None:
-        self.status.content = format_status(status, lease_mine, telemetry_ok, unreachable)
+                    why_none: str | None = None) -> None:
+        self.status.content = format_status(status, lease_mine, telemetry_ok, why_none)
         self.stop_state.content = "E-stop: " + (_stop_line(status["stop"]) if status
-                                                else "**daemon unreachable**")
+                                                else "**no status from the daemon**")
 
     def set_controllers(self, names: list[str]) -> None:
         if tuple(names) != tuple(self.controller.options) and names:

@@ -89,7 +89,8 @@ def test_the_console_says_when_the_daemon_is_gone_and_picks_it_up_again(tmp_path
         stop_process(first.proc)
         poll_until(console, lambda: console.status is None and not console.telemetry.connected,
                    "the console to notice")
-        assert "unreachable" in console.panels.status.content
+        assert "No status from the daemon" in console.panels.status.content
+        assert "no status" in console.panels.stop_state.content
         second = RunningDaemon(tmp_path / "b", port=first.port)   # the daemon comes back
         try:
             poll_until(console, lambda: console.status is not None and

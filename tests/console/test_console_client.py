@@ -101,7 +101,8 @@ def test_an_absent_daemon_is_unreachable_not_a_crash(unused_port):
         client.status()
     with pytest.raises(DaemonUnreachableError):
         client.estop()
-    assert "unreachable" in format_status(None, False, False, "connection refused")
+    text = format_status(None, False, False, "connection refused")
+    assert "No status" in text and "connection refused" in text
 
 
 @pytest.mark.parametrize("url", ["127.0.0.1:8000", "ftp://host", "http://", "http://h:99999"])
