@@ -188,6 +188,8 @@ class Console:
         """A translation to the middle of the trolley's travel, where the identification's
         excitation (39) fits inside the soft limits."""
         status = self.client.status()
+        if status.get("sample") is None:
+            raise ConflictError("go to mid-travel: the daemon has no measurement yet")
         limits, x = status["limits"], status["sample"]["x"]
         target = 0.5 * (limits["x_min_m"] + limits["x_max_m"])
         return self.client.maneuver(kind="translate", x_m=round(target - x, 4),
