@@ -216,7 +216,7 @@ def candidate_document(item: Scored, series: Series, wins: Windows,
            "error_reduction": float(item.reduction),
            "fit_percent_after": dict(zip(("x", "gamma", "phi", "theta"), map(float, after))),
            "significant": item.significant, "t_statistic": _finite(item.t_stat),
-           "p_value": float(item.p_value),
+           "p_value": _finite(item.p_value),
            "fold_reductions": [float(r) for r in item.fold_reductions],
            "params": {name: {"value": float(v), "stderr": _finite(s)}
                       for name, v, s in zip(Free((item.spec,)).names, item.theta,

@@ -48,7 +48,8 @@ class FitResult:
     specs: tuple
 
     def params(self, free: Free) -> dict[str, dict[str, float]]:
-        return {name: {"value": float(v), "stderr": float(s)}
+        # a standard error the data cannot give (singular JᵀJ) is null, not infinity
+        return {name: {"value": float(v), "stderr": float(s) if np.isfinite(s) else None}
                 for name, v, s in zip(free.names, self.theta, self.stderr)}
 
 

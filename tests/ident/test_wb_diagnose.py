@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import CASES
+from wb_cases import CASES
 
 from antiswing.ident import diagnose as dg
 from antiswing.ident import evidence, workbench

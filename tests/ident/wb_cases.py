@@ -1,0 +1,66 @@
+"""The hidden-effect cases of the workbench tests: what is hidden, at which values, how close
+the fit must come (a module of its own so that tests import it by a name no other folder uses)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from antiswing.sim.effects import get, make_spec
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """A hidden effect, its true values (deliberately not the library's typical values, which
+    would make recovery trivial for the grid), and how close the fit must come to them."""
+
+    effect: str
+    axis: str | None
+    values: dict
+    tolerance: dict           # parameter -> absolute tolerance
+    seconds: float = 30.0
+    compensate: bool = True   # the controller cancels the nominal friction
+
+    @property
+    def label(self) -> str:
+        return self.effect if self.axis is None else f"{self.effect}:{self.axis}"
+
+    def spec(self):
+        return make_spec(get(self.effect), self.axis, self.values)
+
+
+CASES = [
+    Case("asymmetric_friction", "x", {"delta_coulomb_v": -0.25, "delta_viscous_vs": -1.0},
+         {"delta_coulomb_v": 0.03, "delta_viscous_vs": 0.15}),
+    Case("asymmetric_friction", "gamma", {"delta_coulomb_v": 0.3, "delta_viscous_vs": 0.3},
+         {"delta_coulomb_v": 0.03, "delta_viscous_vs": 0.1}),
+    Case("stiction", "x", {"excess_v": 0.8}, {"excess_v": 0.1}),
+    # the jib passes its reversals without stopping while friction is compensated: only a
+    # run without compensation shows its breakaway (see docs/workbench.md)
+    Case("stiction", "gamma", {"excess_v": 1.0}, {"excess_v": 0.15}, seconds=40.0,
+         compensate=False),
+    Case("stribeck_friction", "x", {"static_excess_v": 1.0, "stribeck_speed": 0.03},
+         {"static_excess_v": 0.1, "stribeck_speed": 0.01}),
+    Case("stribeck_friction", "gamma", {"static_excess_v": 0.8, "stribeck_speed": 0.08},
+         {"static_excess_v": 0.1, "stribeck_speed": 0.02}),
+    Case("position_dependent_friction", "x", {"bump_v": 1.2, "position": 0.7, "width": 0.1},
+         {"bump_v": 0.15, "position": 0.03, "width": 0.03}),
+    Case("position_dependent_friction", "gamma", {"bump_v": 1.0, "position": 0.2, "width": 0.3},
+         {"bump_v": 0.3, "position": 0.1, "width": 0.1}),
+    Case("rail_tilt", "x", {"tilt_rad": 0.02}, {"tilt_rad": 0.001}),
+    Case("swing_damping", "phi", {"damping_per_s": 0.12}, {"damping_per_s": 0.015}),
+    Case("swing_damping", "theta", {"damping_per_s": 0.12}, {"damping_per_s": 0.015}),
+    Case("swing_drag", "phi", {"drag_per_rad": 0.8}, {"drag_per_rad": 0.1}),
+    Case("swing_drag", "theta", {"drag_per_rad": 0.8}, {"drag_per_rad": 0.1}),
+    Case("input_delay", "x", {"delay_s": 0.04}, {"delay_s": 0.005}),
+    Case("input_delay", "gamma", {"delay_s": 0.04}, {"delay_s": 0.005}),
+    Case("motor_lag", "x", {"tau_s": 0.04}, {"tau_s": 0.004}),
+    Case("motor_lag", "gamma", {"tau_s": 0.04}, {"tau_s": 0.004}),
+    Case("voltage_saturation", "x", {"level_v": 2.0}, {"level_v": 0.05}),
+    Case("voltage_saturation", "gamma", {"level_v": 3.0}, {"level_v": 0.05}),
+    Case("sensor_offset", "phi", {"offset": 0.008}, {"offset": 0.001}),
+    Case("sensor_offset", "theta", {"offset": -0.008}, {"offset": 0.001}),
+    Case("cable_length", None, {"delta_m": 0.05}, {"delta_m": 0.005}),
+    # restarts assume the gear rests on the flank the drive pushes on (the play is not
+    # measured), which biases the width up when a window starts mid-crossing
+    Case("backlash", "gamma", {"dead_band_rad": 0.03}, {"dead_band_rad": 0.01}),
+]
