@@ -119,6 +119,12 @@ def _wall(payload: bytes) -> float | None:
 
 
 def run_clients(url: str, n: int, start: float, end: float) -> dict:
+    # Where permitted, the clients run at the daemon's raised priority: the machine's other
+    # load should not queue the frames they time (their own scheduling is not the daemon's).
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+    except (PermissionError, OSError):
+        pass
     selector = selectors.DefaultSelector()
     for i in range(n):
         sock, rest = _handshake(url)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import sys
 
@@ -51,6 +52,18 @@ def _driver_options(args) -> dict:
     return {"device": args.device}
 
 
+WEB_NICE = -10
+
+
+def _favour_this_process() -> None:
+    """Raise the web side's CPU share where permitted (the control thread asks for SCHED_FIFO
+    itself): on a busy control PC, telemetry must not starve behind batch work."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, WEB_NICE)
+    except (PermissionError, OSError):
+        pass
+
+
 def _exit_quietly(signum, frame) -> None:
     raise SystemExit(0)
 
@@ -79,6 +92,7 @@ def run(args) -> int:
     # state), then re-raises the signal; these handlers turn that into a normal exit 0.
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _exit_quietly)
+    _favour_this_process()
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, ws=WS_IMPL)
     if control.error is not None:
         raise control.error
