@@ -89,17 +89,20 @@ def test_the_page_shows_the_estop_and_clicking_it_latches_the_daemons_stop(page,
     assert not daemon.status()["stop"]["latched"]
     estop = page.get_by_role("button", name="E-STOP")
     assert on_top_in_view(page, estop)
-    for folder in ("Jog", "Identification", "Recordings"):   # open everything, scroll down
-        page.get_by_text(folder, exact=True).click()
-    page.get_by_role("button", name="Plot", exact=True).scroll_into_view_if_needed()
-    assert on_top_in_view(page, estop)
     click(page, "E-STOP")
     stop = wait_for(lambda: daemon.status()["stop"]["latched"] and daemon.status()["stop"],
                     "the e-stop to latch")
     assert stop["kind"] == "emergency" and "console" in stop["reason"]
     page.get_by_text("LATCHED", exact=True).first.wait_for(timeout=10_000)   # the status says so
-    for folder in ("Jog", "Identification", "Recordings"):   # close them again
+
+
+@pytest.mark.slow
+def test_the_estop_stays_on_screen_when_the_controls_scroll(page):
+    estop = page.get_by_role("button", name="E-STOP")
+    for folder in ("Jog", "Identification", "Recordings"):   # open everything, scroll down
         page.get_by_text(folder, exact=True).click()
+    page.get_by_role("button", name="Plot", exact=True).scroll_into_view_if_needed()
+    assert on_top_in_view(page, estop)
 
 
 @pytest.mark.slow
@@ -136,9 +139,10 @@ def test_a_held_jog_moves_the_trolley_and_letting_go_stops_it(page, fresh_daemon
     wait_for(lambda: daemon.status()["lease"]["held"], "the console to take the lease")
     click(page, "Enable drives")
     wait_for(lambda: daemon.status()["driver"]["state"] == "enabled", "the drives to enable")
-    page.get_by_text("Jog", exact=True).click()           # open the folder
-    page.get_by_role("button", name="Trolley in (−x)").scroll_into_view_if_needed()
     button = page.get_by_role("button", name="Trolley in (−x)")
+    if not button.is_visible():
+        page.get_by_text("Jog", exact=True).click()       # open the folder
+    button.scroll_into_view_if_needed()
     button.hover()
     page.mouse.down()
     try:
