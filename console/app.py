@@ -42,14 +42,14 @@ class _Every:
         return True
 
 
-def _dimensions(client: DaemonClient) -> CraneDimensions:
-    """Drawing sizes from the daemon's crane (nominal lab sizes when it does not answer yet)."""
+def _crane_and_limits(client: DaemonClient) -> tuple[dict, dict]:
+    """The daemon's crane parameters and limits (the CONTRACTS example when it does not answer
+    yet: the drawing only needs plausible sizes)."""
     try:
         status = client.status()
-        return CraneDimensions.for_crane(status["crane"]["cable_length_m"],
-                                         status["limits"]["x_max_m"])
+        return status["crane"], status["limits"]
     except (AntiswingError, KeyError):
-        return CraneDimensions.for_crane(0.9, 1.2)
+        return {"cable_length_m": 0.9, "load_mass_kg": 0.6}, {"x_max_m": 1.2}
 
 
 class Console:
@@ -58,11 +58,14 @@ class Console:
         self.client = DaemonClient(api_url, token, client_name=f"console@{socket.gethostname()}")
         self.server = viser.ViserServer(host=host, port=port, label="antiswing", verbose=False)
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")
-        dims = _dimensions(self.client)
+        crane, limits = _crane_and_limits(self.client)
+        dims = CraneDimensions.for_crane(crane["cable_length_m"], limits["x_max_m"])
         self.server.initial_camera.position = (1.3, -2.3, 1.9)
         self.server.initial_camera.look_at = (0.5, 0.0, dims.tower_height * 0.55)
         self.scene = CraneScene(self.server.scene, dims)
         self.panels = Panels(self.server.gui, self)
+        self.panels.cable.value = crane["cable_length_m"]
+        self.panels.load_mass.value = crane["load_mass_kg"]
         self.telemetry = TelemetryStream(self.client.telemetry_url(telemetry_hz))
         self.status: dict | None = None
         self._plotted_run: int | None = None
@@ -200,6 +203,10 @@ class Console:
         current = self.client.status()["controller"]
         if current.get("name") != name or (current.get("params") or {}) != params:
             self.client.set_controller(name, params)
+
+    def set_crane(self, cable_length_m: float, load_mass_kg: float) -> dict:
+        return self.client.set_crane(cable_length_m=float(cable_length_m),
+                                     load_mass_kg=float(load_mass_kg))
 
     def jog(self, x_dot: float, gamma_dot: float, hold_s: float) -> dict:
         return self.client.jog(x_dot, gamma_dot, hold_s)

@@ -146,6 +146,9 @@ class DaemonClient:
     def set_controller(self, name: str, params: dict | None = None) -> dict:
         return self.request("PUT", "/api/controller", {"name": name, "params": params or {}})
 
+    def set_crane(self, **changes: float) -> dict:
+        return self.request("PUT", "/api/crane", changes)
+
     def maneuver(self, **request) -> dict:
         return self.request("POST", "/api/maneuver", request)
 

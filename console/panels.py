@@ -84,6 +84,7 @@ class Panels:
         self._jog_folder(gui)
         self._identification_folder(gui)
         self._recordings_folder(gui)
+        self._crane_folder(gui)
         self._plots_panel(gui)
 
     # --- building --------------------------------------------------------------------------
@@ -183,6 +184,16 @@ class Panels:
             self.results = ResultPlots(gui)
         panel.dock_left()
         panel.set_width(430)
+
+    def _crane_folder(self, gui) -> None:
+        """What changes between lab runs: another cable, another load."""
+        with gui.add_folder("Crane", expand_by_default=False):
+            self.cable = gui.add_number("Cable length L [m]", 0.9, min=0.05, max=50.0, step=0.05)
+            self.load_mass = gui.add_number("Load mass m [kg]", 0.6, min=0.01, max=1e4,
+                                            step=0.1)
+            self._button("Apply", lambda: self.actions.set_crane(self.cable.value,
+                                                                 self.load_mass.value),
+                         "Crane parameters applied")
 
     # --- feedback --------------------------------------------------------------------------
     def _do(self, event, action: Callable[[], Any], done: str) -> None:

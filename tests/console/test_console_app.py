@@ -101,3 +101,16 @@ def test_the_console_says_when_the_daemon_is_gone_and_picks_it_up_again(tmp_path
             stop_process(second.proc)
     finally:
         console.close()
+
+
+def test_crane_parameters_are_applied_and_refused_by_name(console, fresh_daemon):
+    before = fresh_daemon.status()["crane"]
+    try:
+        answer = console.set_crane(1.1, 0.8)
+        assert answer["cable_length_m"] == 1.1 and answer["load_mass_kg"] == 0.8
+        assert fresh_daemon.status()["crane"]["cable_length_m"] == 1.1
+        with pytest.raises(InputError, match="cable_length_m"):
+            console.set_crane(-1.0, 0.8)
+        assert fresh_daemon.status()["crane"]["cable_length_m"] == 1.1   # nothing lost
+    finally:
+        console.set_crane(before["cable_length_m"], before["load_mass_kg"])
