@@ -94,19 +94,26 @@ class Jog:
         self.x, self.gamma = start.x, start.gamma
         self.bounds = bounds
         self._t = 0.0
+        self.x_dot = self.gamma_dot = self.expires = 0.0
         self.renew(x_dot, gamma_dot, hold_s, now=0.0)
 
     def renew(self, x_dot: float, gamma_dot: float, hold_s: float, now: float) -> None:
+        self._advance(now)
         self.x_dot, self.gamma_dot, self.expires = x_dot, gamma_dot, now + hold_s
 
-    def reference(self, t: float) -> Reference:
-        dt, self._t = max(0.0, t - self._t), t
-        moving = t < self.expires
-        xd, gd = (self.x_dot, self.gamma_dot) if moving else (0.0, 0.0)
+    def _advance(self, t: float) -> None:
+        """Integrate the rate up to t; it counts only until the jog expires."""
+        dt = max(0.0, min(t, self.expires) - self._t)
+        self._t = max(self._t, t)
         x_min, x_max, g_min, g_max = self.bounds
-        self.x = min(max(self.x + xd * dt, x_min), x_max)
-        self.gamma = min(max(self.gamma + gd * dt, g_min), g_max)
-        return Reference(self.x, self.gamma, xd, gd)
+        self.x = min(max(self.x + self.x_dot * dt, x_min), x_max)
+        self.gamma = min(max(self.gamma + self.gamma_dot * dt, g_min), g_max)
+
+    def reference(self, t: float) -> Reference:
+        self._advance(t)
+        moving = t < self.expires
+        return Reference(self.x, self.gamma, self.x_dot if moving else 0.0,
+                         self.gamma_dot if moving else 0.0)
 
     def done(self, t: float) -> bool:
         return False
