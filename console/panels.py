@@ -13,7 +13,7 @@ from typing import Any, Callable
 import viser
 
 from antiswing.console.plots import LivePlots, ResultPlots
-from antiswing.errors import AntiswingError
+from antiswing.errors import AntiswingError, DaemonUnreachableError
 
 MANEUVER_KINDS = ("translate", "rotate", "combined")
 JOG_REPEAT_HZ = 10.0
@@ -202,7 +202,9 @@ class Panels:
         except AntiswingError as exc:
             self.message.content = f"⚠ {exc}"
             if event.client is not None:
-                event.client.add_notification("Refused", str(exc), color="red",
+                title = "Daemon unreachable" if isinstance(exc, DaemonUnreachableError) \
+                    else "Refused"
+                event.client.add_notification(title, str(exc), color="red",
                                               auto_close_seconds=8.0)
         else:
             self.message.content = f"✓ {done}"
