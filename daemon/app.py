@@ -59,7 +59,16 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
     app = FastAPI(title="antiswing daemon", version=__version__, lifespan=lifespan,
                   description="Tower-crane control daemon (Omar & Nayfeh 2005).")
     app.state.service, app.state.lease = service, lease
+    _error_handlers(app)
+    operator, reader = _guards(auth, lease)
+    _state_routes(app, service, auth, lease, operator, reader)
+    _motion_routes(app, service, operator, reader)
+    _recording_routes(app, service, operator, reader)
+    _telemetry_route(app, service, auth)
+    return app
 
+
+def _error_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def invalid(request: Request, exc: RequestValidationError):
         errors = exc.errors()
@@ -77,6 +86,10 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
             return _refusal(status, message, _field_of(message))
         app.add_exception_handler(error_type, handler)
 
+
+def _guards(auth: Auth, lease: Lease):
+    """The two dependencies: `operator` for commands, `reader` for reading."""
+
     def operator(authorization: str | None = Header(None),
                  x_lease: str | None = Header(None)) -> None:
         """Motion and configuration commands: the token, and the lease when one is held."""
@@ -88,129 +101,129 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
         if not _is_loopback(request.client.host if request.client else None):
             auth.check(authorization)
 
-    def routes_state() -> None:
-        @app.get("/api/status", dependencies=[Depends(reader)])
-        async def status() -> dict[str, Any]:
-            return {**service.status(), "lease": lease.describe(), "version": __version__}
+    return operator, reader
 
-        @app.get("/api/config", dependencies=[Depends(reader)])
-        async def config() -> dict[str, Any]:
-            return service.config.to_dict()
 
-        @app.post("/api/loop/reset-stats", dependencies=[Depends(operator)])
-        async def reset_stats() -> dict[str, Any]:
-            """Start the loop's timing statistics afresh (before a measurement)."""
-            service.loop.reset_stats()
-            return service.loop.stats()
+def _state_routes(app: FastAPI, service: CraneService, auth: Auth, lease: Lease, operator,
+                  reader) -> None:
+    @app.get("/api/status", dependencies=[Depends(reader)])
+    async def status() -> dict[str, Any]:
+        return {**service.status(), "lease": lease.describe(), "version": __version__}
 
-        @app.post("/api/lease")
-        async def take_lease(body: schemas.LeaseBody, authorization: str | None = Header(None),
-                             x_lease: str | None = Header(None)) -> dict[str, Any]:
-            auth.check(authorization)
-            lease_id = lease.acquire(body.client, body.ttl_s, x_lease)
-            return {"lease": lease_id, **lease.describe()}
+    @app.get("/api/config", dependencies=[Depends(reader)])
+    async def config() -> dict[str, Any]:
+        return service.config.to_dict()
 
-        @app.delete("/api/lease")
-        async def release_lease(authorization: str | None = Header(None),
-                                x_lease: str | None = Header(None)) -> dict[str, Any]:
-            auth.check(authorization)
-            lease.release(x_lease)
-            return lease.describe()
+    @app.post("/api/loop/reset-stats", dependencies=[Depends(operator)])
+    async def reset_stats() -> dict[str, Any]:
+        """Start the loop's timing statistics afresh (before a measurement)."""
+        service.loop.reset_stats()
+        return service.loop.stats()
 
-    def routes_motion() -> None:
-        @app.post("/api/estop", openapi_extra={"requestBody": {"required": False, "content": {
-            "application/json": {"schema": schemas.StopBody.model_json_schema()}}}})
-        async def estop(request: Request) -> dict[str, Any]:
-            """Always accepted: no token, no lease (anyone who sees danger may stop the crane),
-            and a body that cannot be read still stops it, as an emergency stop."""
-            raw, note = await request.body(), None
-            try:
-                body = schemas.StopBody.model_validate_json(raw) if raw.strip() \
-                    else schemas.StopBody()
-            except ValidationError as exc:
-                body = schemas.StopBody(reason="e-stop with an unreadable body")
-                note = f"body ignored: {exc.errors()[0]['msg']}"
-            service.stop_now(StopKind(body.kind), body.reason)
-            return {**service.safety.describe(), "note": note}
+    @app.post("/api/lease")
+    async def take_lease(body: schemas.LeaseBody, authorization: str | None = Header(None),
+                         x_lease: str | None = Header(None)) -> dict[str, Any]:
+        auth.check(authorization)
+        lease_id = lease.acquire(body.client, body.ttl_s, x_lease)
+        return {"lease": lease_id, **lease.describe()}
 
-        @app.post("/api/reset", dependencies=[Depends(operator)])
-        async def reset() -> dict[str, Any]:
-            return await service.call(service.cmd_reset)
+    @app.delete("/api/lease")
+    async def release_lease(authorization: str | None = Header(None),
+                            x_lease: str | None = Header(None)) -> dict[str, Any]:
+        auth.check(authorization)
+        lease.release(x_lease)
+        return lease.describe()
 
-        @app.post("/api/driver/enable", dependencies=[Depends(operator)])
-        async def enable() -> dict[str, Any]:
-            return await service.call(service.cmd_enable)
 
-        @app.post("/api/driver/disable", dependencies=[Depends(operator)])
-        async def disable() -> dict[str, Any]:
-            return await service.call(service.cmd_disable)
+def _motion_routes(app: FastAPI, service: CraneService, operator, reader) -> None:
+    @app.post("/api/estop", openapi_extra={"requestBody": {"required": False, "content": {
+        "application/json": {"schema": schemas.StopBody.model_json_schema()}}}})
+    async def estop(request: Request) -> dict[str, Any]:
+        """Always accepted: no token, no lease (anyone who sees danger may stop the crane),
+        and a body that cannot be read still stops it, as an emergency stop."""
+        raw, note = await request.body(), None
+        try:
+            body = schemas.StopBody.model_validate_json(raw) if raw.strip() \
+                else schemas.StopBody()
+        except ValidationError as exc:
+            body = schemas.StopBody(reason="e-stop with an unreadable body")
+            note = f"body ignored: {exc.errors()[0]['msg']}"
+        service.stop_now(StopKind(body.kind), body.reason)
+        return {**service.safety.describe(), "note": note}
 
-        @app.post("/api/maneuver", dependencies=[Depends(operator)])
-        async def maneuver(body: schemas.ManeuverBody) -> dict[str, Any]:
-            return await service.call(service.cmd_maneuver, body.model_dump())
+    @app.post("/api/reset", dependencies=[Depends(operator)])
+    async def reset() -> dict[str, Any]:
+        return await service.call(service.cmd_reset)
 
-        @app.post("/api/identify", dependencies=[Depends(operator)])
-        async def identify(body: schemas.IdentifyBody) -> dict[str, Any]:
-            return await service.call(service.cmd_identify, body.model_dump())
+    @app.post("/api/driver/enable", dependencies=[Depends(operator)])
+    async def enable() -> dict[str, Any]:
+        return await service.call(service.cmd_enable)
 
-        @app.post("/api/jog", dependencies=[Depends(operator)])
-        async def jog(body: schemas.JogBody) -> dict[str, Any]:
-            return await service.call(service.cmd_jog, body.x_dot, body.gamma_dot, body.hold_s)
+    @app.post("/api/driver/disable", dependencies=[Depends(operator)])
+    async def disable() -> dict[str, Any]:
+        return await service.call(service.cmd_disable)
 
-        @app.get("/api/controller", dependencies=[Depends(reader)])
-        async def get_controller() -> dict[str, Any]:
-            return service.describe_controller()
+    @app.post("/api/maneuver", dependencies=[Depends(operator)])
+    async def maneuver(body: schemas.ManeuverBody) -> dict[str, Any]:
+        return await service.call(service.cmd_maneuver, body.model_dump())
 
-        @app.put("/api/controller", dependencies=[Depends(operator)])
-        async def set_controller(body: schemas.ControllerBody) -> dict[str, Any]:
-            # built in a worker thread: designing a delay or fuzzy law must not stall the tick
-            controller = await asyncio.to_thread(service.build_controller, body.name, body.params)
-            return await service.call(service.cmd_controller, body.name, body.params, controller)
+    @app.post("/api/identify", dependencies=[Depends(operator)])
+    async def identify(body: schemas.IdentifyBody) -> dict[str, Any]:
+        return await service.call(service.cmd_identify, body.model_dump())
 
-        @app.put("/api/crane", dependencies=[Depends(operator)])
-        async def set_crane(body: schemas.CraneBody) -> dict[str, Any]:
-            changes = body.model_dump(exclude_none=True)
-            if not changes:
-                raise InputError("body: give cable_length_m and/or load_mass_kg")
-            config = service.config.replace_crane(**changes)
-            controller = await asyncio.to_thread(service.build_controller, service.controller_name,
-                                                 service.controller_params, config)
-            return await service.call(service.cmd_crane, config, controller)
+    @app.post("/api/jog", dependencies=[Depends(operator)])
+    async def jog(body: schemas.JogBody) -> dict[str, Any]:
+        return await service.call(service.cmd_jog, body.x_dot, body.gamma_dot, body.hold_s)
 
-    def routes_recordings() -> None:
-        @app.get("/api/recordings", dependencies=[Depends(reader)])
-        async def list_recordings() -> list[dict[str, Any]]:
-            return service.recorder.list()
+    @app.get("/api/controller", dependencies=[Depends(reader)])
+    async def get_controller() -> dict[str, Any]:
+        return service.describe_controller()
 
-        @app.post("/api/recordings", dependencies=[Depends(operator)])
-        async def start_recording(body: schemas.RecordBody | None = None) -> dict[str, Any]:
-            body = body or schemas.RecordBody()
-            return await service.call(service.cmd_record_start, body.name, body.notes)
+    @app.put("/api/controller", dependencies=[Depends(operator)])
+    async def set_controller(body: schemas.ControllerBody) -> dict[str, Any]:
+        # built in a worker thread: designing a delay or fuzzy law must not stall the tick
+        controller = await asyncio.to_thread(service.build_controller, body.name, body.params)
+        return await service.call(service.cmd_controller, body.name, body.params, controller)
 
-        @app.post("/api/recordings/stop", dependencies=[Depends(operator)])
-        async def stop_recording() -> dict[str, Any]:
-            return await service.call(service.cmd_record_stop)
+    @app.put("/api/crane", dependencies=[Depends(operator)])
+    async def set_crane(body: schemas.CraneBody) -> dict[str, Any]:
+        changes = body.model_dump(exclude_none=True)
+        if not changes:
+            raise InputError("body: give cable_length_m and/or load_mass_kg")
+        config = service.config.replace_crane(**changes)
+        controller = await asyncio.to_thread(service.build_controller, service.controller_name,
+                                             service.controller_params, config)
+        return await service.call(service.cmd_crane, config, controller)
 
-        @app.get("/api/recordings/{name}", dependencies=[Depends(reader)],
-                 response_class=FileResponse)
-        async def download(name: str):
-            return FileResponse(service.recorder.path_of(name), media_type="text/csv")
 
-        @app.get("/api/recordings/{name}/sidecar", dependencies=[Depends(reader)])
-        async def sidecar(name: str) -> dict[str, Any]:
-            path = sidecar_path(service.recorder.path_of(name))
-            return json.loads(path.read_text(encoding="utf-8"))
+def _recording_routes(app: FastAPI, service: CraneService, operator, reader) -> None:
+    @app.get("/api/recordings", dependencies=[Depends(reader)])
+    async def list_recordings() -> list[dict[str, Any]]:
+        return service.recorder.list()
 
-        @app.delete("/api/recordings/{name}", dependencies=[Depends(operator)])
-        async def delete(name: str) -> dict[str, Any]:
-            await asyncio.to_thread(service.recorder.delete, name)
-            return {"deleted": name}
+    @app.post("/api/recordings", dependencies=[Depends(operator)])
+    async def start_recording(body: schemas.RecordBody | None = None) -> dict[str, Any]:
+        body = body or schemas.RecordBody()
+        return await service.call(service.cmd_record_start, body.name, body.notes)
 
-    routes_state()
-    routes_motion()
-    routes_recordings()
-    _telemetry_route(app, service, auth)
-    return app
+    @app.post("/api/recordings/stop", dependencies=[Depends(operator)])
+    async def stop_recording() -> dict[str, Any]:
+        return await service.call(service.cmd_record_stop)
+
+    @app.get("/api/recordings/{name}", dependencies=[Depends(reader)],
+             response_class=FileResponse)
+    async def download(name: str):
+        return FileResponse(service.recorder.path_of(name), media_type="text/csv")
+
+    @app.get("/api/recordings/{name}/sidecar", dependencies=[Depends(reader)])
+    async def sidecar(name: str) -> dict[str, Any]:
+        path = sidecar_path(service.recorder.path_of(name))
+        return json.loads(path.read_text(encoding="utf-8"))
+
+    @app.delete("/api/recordings/{name}", dependencies=[Depends(operator)])
+    async def delete(name: str) -> dict[str, Any]:
+        await asyncio.to_thread(service.recorder.delete, name)
+        return {"deleted": name}
 
 
 def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
