@@ -125,6 +125,7 @@ class CraneService:
         await self._run_commands()
         sample = await self._read()
         if sample is None:
+            self._emit_without_sample()
             return
         violation = self.safety.violation(sample)
         if violation is not None:
@@ -191,6 +192,16 @@ class CraneService:
                  for k, v in row.items()}
         frame.update(seq=self.seq, flags=int(sample.flags), wall=time.time(), mode=self.mode,
                      stop=self.safety.kind.value if self.safety.kind else None)
+        self.telemetry.publish(frame)
+
+    def _emit_without_sample(self) -> None:
+        """While the driver is in fault, frames keep coming (measurements null) so that
+        clients see the fault live rather than a silent stream."""
+        self.seq += 1
+        frame = dict.fromkeys(("t", "x", "gamma", "phi", "theta", "u_x", "u_gamma", "L",
+                               "x_ref", "gamma_ref", "x_ref_dot", "gamma_ref_dot"))
+        frame.update(seq=self.seq, flags=int(self.driver.status()), wall=time.time(),
+                     mode=self.mode, stop=self.safety.kind.value if self.safety.kind else None)
         self.telemetry.publish(frame)
 
     def _advance_run(self, sample: Sample) -> None:

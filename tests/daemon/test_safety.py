@@ -117,12 +117,15 @@ def test_lost_driver_link_means_emergency_stop_and_aborted_run(tmp_path):
     async def scenario():
         async with api(service) as client:
             name = await moving(service, client)
+            sub = service.telemetry.subscribe(maxlen=1000)
             service.driver.cut_link()
             await ticks(service, 5)
             status = (await client.get("/api/status")).json()
-            return name, status
+            return name, status, frames(sub)
 
-    name, status = run(scenario())
+    name, status, got = run(scenario())
+    assert got[-1]["mode"] == "fault" and got[-1]["x"] is None and got[-1]["flags"] == 4
+    assert [f["seq"] for f in got] == list(range(got[0]["seq"], got[0]["seq"] + len(got)))
     assert status["mode"] == "fault" and status["driver"]["state"] == "fault"
     assert "link lost" in status["stop"]["reason"]
     assert status["run"]["last"]["status"] == "aborted"
