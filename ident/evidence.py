@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from antiswing.ident.predict import STANDSTILL
 from antiswing.sim.effects import EffectSpec
 
 _DRIVE = {"x": ("trolley", "force", "m/s", "m"), "gamma": ("jib", "torque", "rad/s", "rad")}
@@ -17,7 +18,7 @@ def _missing_friction(series, residual, axis):
     model against the motion (friction the model lacks is a force against the motion)."""
     c = 0 if axis == "x" else 1
     v = series.yd[:, c]
-    moving = np.abs(v) > 2e-3
+    moving = np.abs(v) > STANDSTILL
     return v[moving], -residual[moving, c] * np.sign(v[moving])
 
 
@@ -71,8 +72,8 @@ def _tilt(spec, series, residual):
     v = series.yd[:, 0]
     force = residual[:, 0]
     return (f"residual trolley force is a constant {volts:+.2f} V toward {toward} whatever the "
-            f"speed and direction (measured: {force[v > 2e-3].mean():+.2f} V moving out, "
-            f"{force[v < -2e-3].mean():+.2f} V moving in): gravity pulls along a jib tilted "
+            f"speed and direction (measured: {force[v > STANDSTILL].mean():+.2f} V moving out, "
+            f"{force[v < -STANDSTILL].mean():+.2f} V moving in): gravity pulls along a jib tilted "
             f"by {math.degrees(tilt):.2f}°")
 
 

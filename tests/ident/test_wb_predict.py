@@ -90,3 +90,27 @@ def test_free_run_drifts_while_the_horizon_prediction_does_not(config, recording
     horizon = fit_percent(series.y[wins.samples()].reshape(-1, 4),
                           predict_windows(series, [model], wins)[0].reshape(-1, 4))
     assert free[0] < 0.0 < horizon[0]
+
+
+def test_a_hoisting_recording_is_predicted_with_its_cable_length(config):
+    """The optional L column drives the model's cable length: with it a hoisting run is
+    predicted as well as a fixed-length one; read as the nominal length it is not."""
+    from antiswing.sim.replay import replay
+    from antiswing.sim.sensors import Sensors
+
+    t = np.arange(0.0, 12.0, 0.01)
+    u_x = 1.5 * np.sign(np.sin(2 * np.pi * t / 3.0))
+    L = 0.9 - 0.3 * np.sin(np.pi * t / 12.0) ** 2  # hoist up 0.3 m and back
+    model = CraneModel.from_config(config)
+    grid, held, states = replay(model, t, u_x, np.zeros_like(t), x0=0.6, cable_length=L)
+    measured = Sensors("ideal").measure_many(states)
+    columns = {"t": grid, "u_x": held[:, 0], "u_gamma": held[:, 1],
+               **{c: measured[:, i] for i, c in enumerate(("x", "gamma", "phi", "theta"))}}
+    with_L = from_columns({**columns, "L": np.interp(grid, t, L)}, config)
+    without_L = from_columns(columns, config)
+    fits = []
+    for series in (with_L, without_L):
+        wins = windows(series, 1.0)
+        pred = predict_windows(series, [model], wins)[0]
+        fits.append(fit_percent(series.y[wins.samples()].reshape(-1, 4), pred.reshape(-1, 4)))
+    assert fits[0][2] > 99.0 and fits[1][2] < fits[0][2] - 5.0
