@@ -7,13 +7,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from antiswing.errors import IdentificationError, InputError
 from antiswing.ident import diagnose as dg
 from antiswing.ident import residuals
 from antiswing.ident.fitting import MAX_FIT_WINDOWS, fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
                                      windows)
-from antiswing.errors import InputError
 from antiswing.ident.series import Series, load
 from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
@@ -42,19 +42,34 @@ def fitted_model(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
     result = fit(series, Objective(series, base, free,
                                    informative(wins, base_sse, 2 * MAX_FIT_WINDOWS), spread),
                  hints=physical_starts(series, base, free))
-    return base.with_effects(result.specs), result.params(Free(tuple(specs)))
+    return base.with_effects(result.specs), result.params(free)
 
 
-def _prediction_summary(series: Series, model: CraneModel, horizon_s: float) -> dict:
+def _free_run_summary(series: Series, model: CraneModel) -> dict:
+    """Fit and RMS of the free run; null where it diverged (a drifting double integrator can
+    leave any range a model was made for)."""
+    try:
+        free = free_run(series, model)
+    except IdentificationError:
+        return {"fit_percent": None, "rms": None, "diverged": True}
+    with np.errstate(over="ignore", invalid="ignore"):
+        fit, rms = fit_percent(series.y, free), np.sqrt(((free - series.y) ** 2).mean(axis=0))
+    if not (np.isfinite(fit).all() and np.isfinite(rms).all()):
+        return {"fit_percent": None, "rms": None, "diverged": True}
+    return {"fit_percent": channel_dict(fit), "rms": channel_dict(rms)}
+
+
+def _prediction_summary(series: Series, model: CraneModel, horizon_s: float
+                        ) -> tuple[dict, tuple]:
+    """compare's document, and (windows, spread, per-window SSE, predictions) for more."""
     wins = windows(series, horizon_s)
     spread = channel_spread(series, wins)
     sse, pred = dg.base_scores(series, model, wins, spread)
     measured = series.y[wins.samples()]
     err = pred - measured
     flat_y, flat_err = measured.reshape(-1, 4), err.reshape(-1, 4)
-    free = free_run(series, model)
     return {
-        "fit_percent": channel_dict(fit_percent(flat_y, flat_y + flat_err)),
+        "fit_percent": channel_dict(fit_percent(flat_y, pred.reshape(-1, 4))),
         "rms": channel_dict(np.sqrt((flat_err ** 2).mean(axis=0))),
         "normalised_error": normalised_error(sse.sum()),
         "windows": int(len(wins.starts)),
@@ -64,8 +79,7 @@ def _prediction_summary(series: Series, model: CraneModel, horizon_s: float) -> 
             "t_s": (series.dt * np.arange(1, wins.length + 1)).round(4).tolist(),
             "rms": {c: np.sqrt((err[:, :, i] ** 2).mean(axis=0)).round(8).tolist()
                     for i, c in enumerate(("x", "gamma", "phi", "theta"))}},
-        "free_run": {"fit_percent": channel_dict(fit_percent(series.y, free)),
-                     "rms": channel_dict(np.sqrt(((free - series.y) ** 2).mean(axis=0)))},
+        "free_run": _free_run_summary(series, model),
     }, (wins, spread, sse, pred)
 
 

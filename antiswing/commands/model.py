@@ -110,7 +110,7 @@ def _fits(fit_percent: dict) -> str:
 def _summary(action: str, doc: dict) -> str:
     lines = [f"model: base{''.join('+' + m for m in doc['model'])}   horizon {doc['horizon_s']:g} s"]
     lines.append(f"fit percent   {_fits(doc['fit_percent'])}")
-    if "free_run" in doc:
+    if doc.get("free_run", {}).get("fit_percent"):
         lines.append(f"free run      {_fits(doc['free_run']['fit_percent'])}")
     for name, entry in doc.get("params", {}).items():
         stderr = entry["stderr"]
