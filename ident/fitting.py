@@ -5,10 +5,11 @@ accelerations) the model's accelerations are computed at θ₀ and at θ₀ + δ
 parameters enter linearly (friction levels, tilt, damping, drag) one least-squares solve of the
 acceleration error is the exact equation-error estimate, as the paper's friction LS (23)-(25).
 Parameters that enter nonlinearly (delays, time constants, clipping levels, a bump's place) get
-a coarse one-at-a-time grid on the prediction error first. `scipy.optimize.least_squares` then
-refines all of them on the prediction error over the horizon windows, with a batched
-finite-difference Jacobian (all perturbed models in one parallel kernel call).
-"""
+a coarse one-at-a-time grid on the prediction error, each trial re-solving the others on the
+equation error (variable projection), and physical hints where an effect has one (starts.py).
+`scipy.optimize.least_squares` then refines all of them on the prediction error over the
+horizon windows, with a batched finite-difference Jacobian (all perturbed models in one
+parallel kernel call)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ from antiswing.sim.integrator import derivative
 GRID_POINTS = 5
 GAUSS_NEWTON_STEPS = 2  # on the equation error, after the grid: cheap, no simulation
 MAX_EVALUATIONS = 10
-# A fit uses at most this many horizon windows (the most informative, see fitting_windows):
+# A fit uses at most this many horizon windows (the most informative, see `informative`):
 # 10 s of closed-loop excitation pin down three parameters far below their bounds' width, and
 # the cost of a fit then stops growing with the recording's length.
 MAX_FIT_WINDOWS = 10
