@@ -17,7 +17,7 @@ from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percen
 from antiswing.ident.series import Series, load
 from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.effects import EffectSpec, parse_effects
+from antiswing.sim.effects import EffectSpec, parse_effects, registry
 
 Progress = Callable[[str], None] | None
 
@@ -198,3 +198,8 @@ def on_recording(action: str, path, model: str = "", horizon_s: float = DEFAULT_
         raise InputError(f"horizon_s = {horizon_s:g} s leaves fewer than two windows in "
                          f"{series.duration:.1f} s of recording")
     return OPERATIONS[action](series, specs, float(horizon_s), progress)
+
+
+def effects_document() -> dict:
+    """The effect vocabulary: names, axes, physics, parameters with units and bounds."""
+    return {"effects": [effect.describe() for effect in registry().values()]}

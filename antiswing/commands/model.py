@@ -131,13 +131,13 @@ def _summary(action: str, doc: dict) -> str:
 
 
 def _effects(args) -> int:
-    from antiswing.sim.effects import registry
+    from antiswing.ident.workbench import effects_document
 
-    described = [effect.describe() for effect in registry().values()]
+    document = effects_document()
     if args.json:
-        print_json({"effects": described})
+        print_json(document)
         return 0
-    for entry in described:
+    for entry in document["effects"]:
         axes = ",".join(entry["axes"]) or "-"
         params = ", ".join(f"{p['name']} [{p['unit']}]" for p in entry["params"])
         print(f"{entry['effect']:28s} {axes:18s} {params}\n    {entry['physics']}")
