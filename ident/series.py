@@ -9,6 +9,7 @@ from scipy.signal import savgol_filter
 
 from antiswing.errors import IdentificationError
 from antiswing.sim.params import CraneConfig
+from antiswing.sim.recording import read_recording
 
 CHANNELS = ("x", "gamma", "phi", "theta")
 INPUTS = ("u_x", "u_gamma")
@@ -113,7 +114,5 @@ def _numeric(values) -> bool:
 
 def load(path, config: CraneConfig | None = None) -> Series:
     """Read a recording (CSV + sidecar) into a validated Series; `config` overrides the sidecar."""
-    from antiswing.sim.recording import read_recording  # the recording format's one reader
-
     recording = read_recording(path)
     return from_columns(recording.data, config or recording.config, source=str(path))
