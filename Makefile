@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/antiswing demo
+	$(BIN)/antiswing up
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
