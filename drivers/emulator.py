@@ -1,0 +1,287 @@
+"""A simulated interface board behind a pseudo-terminal: the board's firmware run on the sim plant.
+
+`BoardFirmware` is what the board's microcontroller does, free of I/O: it decodes host frames,
+drives its DACs into the plant, samples the encoders once per period and answers in frames.
+Its watchdog zeroes the outputs and switches the amplifiers off when no valid Command arrived
+for `watchdog_ms` while enabled, and stays tripped until the next Enable: a host that stalls or
+a cable that breaks never leaves the crane moving. `BoardEmulator` puts a firmware behind a pty
+pair and runs it in a thread, either paced by the monotonic clock (a report every period) or
+stepping on demand (each Poll advances one period, for tests that must not depend on timing).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import selectors
+import threading
+import time
+import tty
+from typing import Sequence
+
+import numpy as np
+
+from antiswing.drivers import protocol as wire
+from antiswing.errors import DriverError, InputError
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.effects import EffectSpec
+from antiswing.sim.params import CraneConfig, default_config
+from antiswing.sim.plant import CONTROL_DT, Plant
+from antiswing.sim.sensors import CHANNELS, Sensors
+
+DEFAULT_WATCHDOG_MS = 50
+MAX_WATCHDOG_MS = 1000
+TX_BACKLOG_LIMIT = 4096   # bytes the board queues for a host that does not read; then it drops
+
+
+@dataclasses.dataclass(frozen=True)
+class BoardSnapshot:
+    """What an oscilloscope on the board would show (for tests and diagnostics)."""
+
+    tick: int
+    time_s: float
+    applied_v: tuple[float, float]   # what the amplifiers drive the motors with
+    enabled: bool
+    watchdog_tripped: bool
+    rx_errors: int
+    last_rx_error: str
+    state: np.ndarray                # the plant's exact state
+
+
+class BoardFirmware:
+    """The board's behaviour: frames in, frames out, one plant step per sampling period."""
+
+    def __init__(self, model: CraneModel, sensors: Sensors, *, start: dict[str, float],
+                 period_s: float = CONTROL_DT, paced: bool = True,
+                 watchdog_ms: int = DEFAULT_WATCHDOG_MS) -> None:
+        self.model, self.sensors, self.period_s, self.paced = model, sensors, period_s, paced
+        self.plant = Plant(model.params(), model.initial_state(**start), dt=period_s)
+        self.default_watchdog_ms = watchdog_ms
+        self.watchdog_s = watchdog_ms / 1000.0
+        self.enabled = False
+        self.watchdog_tripped = False
+        self.dac = (0, 0)
+        self.last_command_at = 0.0
+        self.decoder = wire.Decoder()
+        self._tx_seq = 0
+        self._resolution = np.array([sensors.resolutions[name] for name in CHANNELS])
+
+    @property
+    def applied_v(self) -> tuple[float, float]:
+        if not self.enabled:
+            return 0.0, 0.0
+        return wire.dac_to_volts(self.dac[0]), wire.dac_to_volts(self.dac[1])
+
+    def _send(self, message: wire.Message) -> bytes:
+        frame = wire.encode(message, self._tx_seq)
+        self._tx_seq = (self._tx_seq + 1) % 256
+        return frame
+
+    # --- receiving -------------------------------------------------------------------------
+    def receive(self, data: bytes, now: float) -> bytes:
+        """Act on the host's bytes at board time `now`; returns the board's answers."""
+        out = bytearray()
+        for frame in self.decoder.feed(data):
+            out += self._handle(frame, now)
+        return bytes(out)
+
+    def _handle(self, frame: wire.Frame, now: float) -> bytes:
+        msg, seq = frame.message, frame.seq
+        if isinstance(msg, wire.Hello):
+            flags = wire.INFO_PACED if self.paced else 0
+            return self._send(wire.Info(seq, wire.PROTOCOL_VERSION, flags,
+                                        self.sensors.edges_per_line,
+                                        round(self.period_s * 1e6), self.default_watchdog_ms))
+        if isinstance(msg, wire.Enable):
+            if not 1 <= msg.watchdog_ms <= MAX_WATCHDOG_MS:
+                return self._nack(seq, msg, wire.NackCode.BAD_VALUE)
+            self.enabled, self.watchdog_tripped, self.dac = True, False, (0, 0)
+            self.watchdog_s, self.last_command_at = msg.watchdog_ms / 1000.0, now
+        elif isinstance(msg, wire.Disable):
+            self.enabled, self.dac = False, (0, 0)
+        elif isinstance(msg, wire.Command):
+            if not self.enabled:
+                return self._nack(seq, msg, wire.NackCode.NOT_ENABLED)
+            self.dac, self.last_command_at = (msg.dac_x, msg.dac_gamma), now
+            return b""   # a command is answered by the next report, not by an ack
+        elif isinstance(msg, wire.Poll):
+            return self.tick(now) if not self.paced else self.report()
+        else:
+            return self._nack(seq, msg, wire.NackCode.UNEXPECTED)
+        return self._send(wire.Ack(seq, msg.TYPE))
+
+    def _nack(self, seq: int, msg: wire.Message, code: wire.NackCode) -> bytes:
+        return self._send(wire.Nack(seq, msg.TYPE, code))
+
+    # --- sampling --------------------------------------------------------------------------
+    def tick(self, now: float) -> bytes:
+        """One sampling period: watchdog, outputs held over the period, then the report."""
+        self._watchdog(now)
+        self.plant.step(*self.applied_v)
+        # a board without a clock is at the end of the period now: the report must say whether
+        # the watchdog expires at that instant
+        self._watchdog(now if self.paced else self.plant.time)
+        return self.report()
+
+    def _watchdog(self, now: float) -> None:
+        # 1e-9: in step mode `now` is a multiple of the period; rounding must not delay a trip
+        if self.enabled and now - self.last_command_at >= self.watchdog_s - 1e-9:
+            self.enabled, self.watchdog_tripped, self.dac = False, True, (0, 0)
+
+    def counts(self) -> list[int]:
+        measured = self.model.measure(np.asarray([self.sensors.measure(self.plant.state)]))[0]
+        return [int(c) for c in np.rint(measured / self._resolution)]
+
+    def report(self) -> bytes:
+        status = (wire.STATUS_ENABLED if self.enabled else 0) \
+            | (wire.STATUS_WATCHDOG if self.watchdog_tripped else 0)
+        dac = self.dac if self.enabled else (0, 0)
+        return self._send(wire.Report(self.plant.steps % 2**32, *self.counts(), *dac, status,
+                                      self.decoder.errors % 65536))
+
+    def snapshot(self) -> BoardSnapshot:
+        return BoardSnapshot(self.plant.steps, self.plant.time, self.applied_v, self.enabled,
+                             self.watchdog_tripped, self.decoder.errors, self.decoder.last_error,
+                             self.plant.state.copy())
+
+
+class BoardEmulator:
+    """A BoardFirmware behind a pseudo-terminal, run by a thread; a context manager.
+
+    `start()` returns the device path a SerialDriver opens. `paced=False` makes the board step
+    only when polled. `inject(raw)` puts raw bytes on the wire toward the host (corruption
+    tests); `kill()` closes the board's end at once, as a board losing power would."""
+
+    def __init__(self, config: CraneConfig | None = None, effects: Sequence[EffectSpec] = (), *,
+                 paced: bool = True, period_s: float = CONTROL_DT,
+                 watchdog_ms: int = DEFAULT_WATCHDOG_MS, sensors: str = "realistic",
+                 noise_counts: float = 0.0, seed: int | None = None,
+                 start: dict[str, float] | None = None) -> None:
+        if not 1 <= watchdog_ms <= MAX_WATCHDOG_MS:
+            raise InputError(f"watchdog_ms must be in 1..{MAX_WATCHDOG_MS}, got {watchdog_ms}")
+        if not period_s > 0:
+            raise InputError(f"period_s must be > 0, got {period_s}")
+        model = CraneModel.from_config(config or default_config(), tuple(effects))
+        self.firmware = BoardFirmware(
+            model, Sensors(mode=sensors, noise_counts=noise_counts, seed=seed),
+            start=dict(start or {"x": 0.3}), period_s=period_s, paced=paced,
+            watchdog_ms=watchdog_ms)
+        # compile (or load) the plant kernel now, not on the first period
+        Plant(self.firmware.plant.params, self.firmware.plant.state, dt=period_s).step(0.0, 0.0)
+        self.device = ""
+        self.tx_dropped = 0
+        self._lock = threading.Lock()
+        self._tx = bytearray()
+        self._master = self._slave = -1
+        self._thread: threading.Thread | None = None
+        self._stop_r, self._stop_w = -1, -1
+        self._t0 = 0.0
+
+    # --- lifecycle ---------------------------------------------------------------------------
+    def start(self) -> str:
+        self._master, self._slave = os.openpty()
+        # raw line discipline: no echo, no CR/LF translation, no signals from the binary stream
+        tty.setraw(self._slave)
+        os.set_blocking(self._master, False)
+        self.device = os.ttyname(self._slave)
+        self._stop_r, self._stop_w = os.pipe()
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="board-emulator", daemon=True)
+        self._thread.start()
+        return self.device
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            os.write(self._stop_w, b"x")
+            self._thread.join(5.0)
+            self._thread = None
+        for fd in (self._master, self._slave, self._stop_r, self._stop_w):
+            if fd >= 0:
+                os.close(fd)
+        self._master = self._slave = self._stop_r = self._stop_w = -1
+
+    kill = stop   # the host sees the same thing either way: its end of the pty hangs up
+
+    def __enter__(self) -> "BoardEmulator":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # --- inspection and fault injection ------------------------------------------------------
+    def snapshot(self) -> BoardSnapshot:
+        with self._lock:
+            return self.firmware.snapshot()
+
+    def inject(self, raw: bytes) -> None:
+        """Queue raw bytes toward the host, between whole frames."""
+        with self._lock:
+            self._tx += raw
+
+    def now(self) -> float:
+        """Board time: the monotonic clock when paced, else the plant's own time."""
+        if self.firmware.paced:
+            return time.monotonic() - self._t0
+        return self.firmware.plant.time
+
+    # --- the board's main loop -----------------------------------------------------------------
+    def _run(self) -> None:
+        selector = selectors.DefaultSelector()
+        selector.register(self._master, selectors.EVENT_READ, "host")
+        selector.register(self._stop_r, selectors.EVENT_READ, "stop")
+        period = self.firmware.period_s
+        next_tick = period
+        while True:
+            timeout = max(0.0, next_tick - self.now()) if self.firmware.paced else None
+            if self._tx:
+                timeout = 0.001 if timeout is None else min(timeout, 0.001)
+            for key, _ in selector.select(timeout):
+                if key.data == "stop":
+                    selector.close()
+                    return
+                self._receive()
+            if self.firmware.paced and self.now() >= next_tick:
+                with self._lock:
+                    self._queue(self.firmware.tick(self.now()))
+                # missed periods are skipped, not replayed in a burst
+                next_tick += period * max(1, int((self.now() - next_tick) / period) + 1)
+            self._flush()
+
+    def _receive(self) -> None:
+        try:
+            data = os.read(self._master, 4096)
+        except BlockingIOError:
+            return
+        except OSError:   # EIO: no process holds the host end; nothing to hear
+            time.sleep(0.001)
+            return
+        with self._lock:
+            self._queue(self.firmware.receive(data, self.now()))
+
+    def _queue(self, frames: bytes) -> None:
+        if len(self._tx) + len(frames) > TX_BACKLOG_LIMIT:
+            self.tx_dropped += 1   # the host is not reading: drop whole frames, like a UART FIFO
+            return
+        self._tx += frames
+
+    def _flush(self) -> None:
+        with self._lock:
+            if not self._tx:
+                return
+            try:
+                written = os.write(self._master, self._tx)
+            except (BlockingIOError, OSError):
+                return
+            del self._tx[:written]
+
+
+def open_emulator(*args, **kwargs) -> BoardEmulator:
+    """A started BoardEmulator; DriverError if the OS has no pseudo-terminals to give."""
+    emulator = BoardEmulator(*args, **kwargs)
+    try:
+        emulator.start()
+    except OSError as exc:
+        raise DriverError(f"cannot create a pseudo-terminal for the board emulator: {exc}") \
+            from exc
+    return emulator
