@@ -24,6 +24,7 @@ COMMANDS = (
     "antiswing.commands.paper",
     "antiswing.commands.model",
     "antiswing.commands.identify",
+    "antiswing.commands.board_emulator",
 )
 
 
