@@ -60,7 +60,7 @@ CASES = [
     Case("sensor_offset", "phi", {"offset": 0.008}, {"offset": 0.001}),
     Case("sensor_offset", "theta", {"offset": -0.008}, {"offset": 0.001}),
     Case("cable_length", None, {"delta_m": 0.05}, {"delta_m": 0.005}),
-    # restarts assume the gear rests on the flank the drive pushes on (the play is not
-    # measured), which biases the width up when a window starts mid-crossing
+    # the play is not measured (it is simulated over a pre-roll before each restart): the
+    # width comes out 5-25 % high
     Case("backlash", "gamma", {"dead_band_rad": 0.03}, {"dead_band_rad": 0.01}),
 ]
