@@ -1,0 +1,237 @@
+"""The crane on a serial line: the interface board's wire protocol spoken over pyserial-asyncio.
+
+A reader task decodes the board's frames as they come: reports (the encoders, once per board
+period) and the answers to requests. read() returns the newest report not yet returned, waiting
+for one at most `sample_timeout_periods` board periods: a silent board is a lost link (FAULT),
+never a stale sample. With a board that has no clock of its own (the emulator's step mode)
+read() polls it, which advances it one period. The board's watchdog is armed on enable; if it
+ever trips, or the board drops its amplifiers, the driver faults: the operator re-enables.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import logging
+
+import serial
+import serial_asyncio_fast
+
+from antiswing.drivers import protocol as wire
+from antiswing.drivers.base import Driver, DriverState, Sample, Status
+from antiswing.errors import ConfigError, DriverError, ProtocolError
+from antiswing.sim.params import CraneConfig, default_config
+from antiswing.sim.sensors import encoder_resolutions
+
+log = logging.getLogger("antiswing.drivers.serial")
+
+DEFAULT_BAUDRATE = 250_000     # a 37-byte report at 100 Hz uses 15 % of it
+REPLY_TIMEOUT_S = 0.25
+
+
+class SerialDriver(Driver):
+    name = "serial"
+
+    def __init__(self, config: CraneConfig | None = None, *, device: str,
+                 baudrate: int = DEFAULT_BAUDRATE, watchdog_ms: int = 50,
+                 sample_timeout_periods: float = 3.0,
+                 reply_timeout_s: float = REPLY_TIMEOUT_S) -> None:
+        super().__init__()
+        if not isinstance(device, str) or not device:
+            raise ConfigError(f"device must be a serial device path, got {device!r}")
+        self.config = config or default_config()
+        if self.config.crane.voltage_limit_v > wire.DAC_FULL_SCALE_V:
+            raise ConfigError(f"crane.voltage_limit_v = {self.config.crane.voltage_limit_v:g} V "
+                              f"exceeds the board's DAC range of ±{wire.DAC_FULL_SCALE_V:g} V")
+        if not 1 <= watchdog_ms <= 1000:
+            raise ConfigError(f"watchdog_ms must be in 1..1000, got {watchdog_ms}")
+        if not sample_timeout_periods > 0 or not reply_timeout_s > 0:
+            raise ConfigError("sample_timeout_periods and reply_timeout_s must be > 0")
+        self.device, self.baudrate, self.watchdog_ms = device, baudrate, watchdog_ms
+        self.sample_timeout_periods, self.reply_timeout_s = sample_timeout_periods, reply_timeout_s
+        self.info: wire.Info | None = None
+        self.decoder = wire.Decoder()
+        self.nacks = 0
+        self.last_report: wire.Report | None = None
+        self._reset_link()
+
+    def _reset_link(self) -> None:
+        self._reader = self._writer = self._task = None
+        self._lost = ""
+        self._seq = itertools.count()
+        self._pending: dict[int, asyncio.Future] = {}
+        self._reports = 0        # reports received on this link
+        self._returned = 0       # of which read() has returned up to here
+        self._armed_after = None  # reports after this index must show the amplifiers on
+        self._report_event = asyncio.Event()
+
+    # --- link ----------------------------------------------------------------------------------
+    async def _open(self) -> None:
+        self._reset_link()
+        self.decoder = wire.Decoder()
+        try:
+            self._reader, self._writer = await serial_asyncio_fast.open_serial_connection(
+                url=self.device, baudrate=self.baudrate)
+            # whatever the board sent while nobody listened is stale
+            self._writer.transport.serial.reset_input_buffer()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DriverError(f"driver serial: cannot open {self.device}: {exc}") from exc
+        self._task = asyncio.create_task(self._receive(), name=f"serial-rx {self.device}")
+        try:
+            info = await self._request(wire.Hello())
+        except DriverError as exc:
+            await self._close()
+            raise DriverError(f"driver serial: no interface board answers on {self.device} "
+                              f"({exc})") from exc
+        if not isinstance(info, wire.Info) or info.version != wire.PROTOCOL_VERSION:
+            await self._close()
+            raise ProtocolError(f"driver serial: the board on {self.device} speaks protocol "
+                                f"{getattr(info, 'version', '?')}, this driver "
+                                f"{wire.PROTOCOL_VERSION}")
+        self.info = info
+        self.period_s = info.period_us / 1e6
+        self.resolutions = encoder_resolutions(info.edges_per_line)
+        await self._request(wire.Disable())
+
+    async def _close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self._task
+        if self._writer is not None:
+            self._writer.close()
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self._writer.wait_closed(), 1.0)
+        self._fail_pending("the link was closed")
+        self._reader = self._writer = self._task = None
+
+    async def _receive(self) -> None:
+        try:
+            while True:
+                data = await self._reader.read(4096)
+                if not data:
+                    raise DriverError("the device closed the link")
+                for frame in self.decoder.feed(data):
+                    self._dispatch(frame)
+        except asyncio.CancelledError:
+            raise
+        except (serial.SerialException, OSError) as exc:
+            self._lose(f"driver serial: link to {self.device} lost: {exc}")
+
+    def _lose(self, reason: str) -> None:
+        self._lost = reason
+        self._report_event.set()
+        self._fail_pending(reason)
+
+    def _fail_pending(self, reason: str) -> None:
+        for future in self._pending.values():
+            if not future.done():
+                future.set_exception(DriverError(reason))
+        self._pending.clear()
+
+    def _dispatch(self, frame: wire.Frame) -> None:
+        msg = frame.message
+        if isinstance(msg, wire.Report):
+            self.last_report = msg
+            self._reports += 1
+            self._report_event.set()
+            return
+        future = self._pending.pop(getattr(msg, "reply_to", -1), None)
+        if isinstance(msg, wire.Nack):
+            self.nacks += 1
+            reason = (f"the board refused {wire.MsgType(msg.of_type).name}: "
+                      f"{wire.NackCode(msg.code).name}")
+            log.warning("%s", reason)
+            if future is not None and not future.done():
+                future.set_exception(ProtocolError(f"driver serial: {reason}"))
+        elif future is not None and not future.done():
+            future.set_result(msg)
+
+    def _send(self, message: wire.Message) -> int:
+        if self._lost:
+            raise DriverError(self._lost)
+        if self._writer is None or self._writer.transport.is_closing():
+            raise DriverError(f"driver serial: the link to {self.device} is closed")
+        seq = next(self._seq) % 256
+        self._writer.write(wire.encode(message, seq))
+        return seq
+
+    async def _request(self, message: wire.Message) -> wire.Message:
+        """Send a request and wait for the board's answer to it (Info or Ack)."""
+        future = asyncio.get_running_loop().create_future()
+        seq = self._send(message)
+        self._pending[seq] = future
+        try:
+            return await asyncio.wait_for(future, self.reply_timeout_s)
+        except asyncio.TimeoutError:
+            self._pending.pop(seq, None)
+            raise DriverError(f"driver serial: the board did not answer {message.TYPE.name} "
+                              f"within {self.reply_timeout_s * 1000:g} ms") from None
+
+    # --- lifecycle hooks -----------------------------------------------------------------------
+    async def _enable(self) -> None:
+        await self._request(wire.Enable(self.watchdog_ms))
+        # the reader task handles frames in order: every report from now on was sampled after
+        # the board switched the amplifiers on
+        self._armed_after = self._reports
+
+    async def _safe_stop(self) -> None:
+        self._armed_after = None
+        if self._lost or self._writer is None:
+            return   # the board's own watchdog has already stopped the crane
+        await self._request(wire.Disable())
+
+    # --- I/O -------------------------------------------------------------------------------------
+    async def _read(self) -> Sample:
+        if not self.info.flags & wire.INFO_PACED:
+            self._send(wire.Poll())
+        report = await self._next_report()
+        self._check_board(report)
+        flags = self.status()
+        if report.status & wire.STATUS_WATCHDOG:
+            flags |= Status.WATCHDOG
+        res = self.resolutions
+        return Sample(report.tick * self.period_s, report.x * res["x"],
+                      report.gamma * res["gamma"], report.phi * res["phi"],
+                      report.theta * res["theta"], self.config.crane.cable_length_m, flags)
+
+    async def _next_report(self) -> wire.Report:
+        timeout = self.sample_timeout_periods * self.period_s
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout
+        while self._reports == self._returned and not self._lost:
+            self._report_event.clear()
+            try:
+                await asyncio.wait_for(self._report_event.wait(), deadline - loop.time())
+            except asyncio.TimeoutError:
+                raise DriverError(f"driver serial: no sample from the board on {self.device} "
+                                  f"within {timeout * 1000:g} ms (link lost?)") from None
+        if self._lost:
+            raise DriverError(self._lost)
+        self._returned = self._reports
+        return self.last_report
+
+    def _check_board(self, report: wire.Report) -> None:
+        if self.state is not DriverState.ENABLED or self._armed_after is None \
+                or self._returned <= self._armed_after:
+            return
+        if report.status & wire.STATUS_WATCHDOG:
+            raise DriverError(f"driver serial: the board's watchdog tripped (no command within "
+                              f"{self.watchdog_ms} ms): amplifiers off until re-enabled")
+        if not report.status & wire.STATUS_ENABLED:
+            raise DriverError("driver serial: the board switched its amplifiers off")
+
+    async def _write(self, u_x: float, u_gamma: float) -> None:
+        self._send(wire.Command(wire.volts_to_dac(u_x), wire.volts_to_dac(u_gamma)))
+
+    # --- diagnostics -----------------------------------------------------------------------------
+    def reconfigure(self, config: CraneConfig) -> None:
+        self.config = config
+
+    def link_stats(self) -> dict:
+        """Frames decoded and refused on the host side, and what the board last reported."""
+        board = self.last_report
+        return {**self.decoder.stats(), "nacks": self.nacks,
+                "board_rx_errors": board.rx_errors if board else None,
+                "board_status": board.status if board else None}

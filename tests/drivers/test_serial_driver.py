@@ -1,0 +1,323 @@
+"""The serial driver on a real pseudo-terminal, talking to the board emulator (or to a board
+scripted by the test): samples, the board's watchdog, lost links, corruption on the wire."""
+
+import asyncio
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import tty
+
+import numpy as np
+import pytest
+
+from antiswing.drivers import protocol as wire
+from antiswing.drivers.base import DriverState, Status, driver_class
+from antiswing.drivers.emulator import BoardEmulator
+from antiswing.drivers.serial import SerialDriver
+from antiswing.errors import ConfigError, DriverError
+from antiswing.sim import layout as ix
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.params import default_config
+from antiswing.sim.plant import as_inputs, simulate
+from antiswing.sim.sensors import encoder_resolutions
+
+# the machine is shared: a generous sample time-out where the test is not about it
+PATIENT = {"sample_timeout_periods": 50, "reply_timeout_s": 2.0}
+
+
+def run(coro):
+    return asyncio.run(coro)
+
+
+async def connected(emulator, enable=True, **kw):
+    driver = SerialDriver(default_config(), device=emulator.device, **{**PATIENT, **kw})
+    await driver.open()
+    if enable:
+        await driver.enable()
+    return driver
+
+
+@pytest.fixture
+def stepping_board():
+    with BoardEmulator(paced=False, start={"x": 0.3}) as emulator:
+        yield emulator
+
+
+def test_samples_follow_the_plant_under_the_commands_written(stepping_board):
+    volts = [(3.0, 1.5)] * 25 + [(-2.0, 0.0)] * 15
+
+    async def scenario():
+        driver = await connected(stepping_board)
+        samples = [await driver.read()]
+        for u in volts:
+            await driver.write(*u)
+            samples.append(await driver.read())
+        await driver.close()
+        return samples
+
+    samples = run(scenario())
+    model = CraneModel.from_config(default_config())
+    applied = np.array([[wire.dac_to_volts(wire.volts_to_dac(v)) for v in u] for u in volts])
+    res = encoder_resolutions()
+    assert samples[0].t == pytest.approx(0.01) and samples[0].x == pytest.approx(0.3, abs=2e-6)
+    rest = samples[1:]
+    assert [s.t for s in rest] == pytest.approx(0.02 + 0.01 * np.arange(len(volts)))
+    # the first poll advanced the plant one period at rest; then each command acts for one
+    states = simulate(model.params(), model.initial_state(x=0.3),
+                      as_inputs(np.r_[0.0, applied[:, 0]], np.r_[0.0, applied[:, 1]]))[2:]
+    np.testing.assert_allclose([s.x for s in rest], np.floor(states[:, ix.X] / res["x"])
+                               * res["x"], atol=1e-12)
+    np.testing.assert_allclose([s.gamma for s in rest],
+                               np.floor(states[:, ix.GAMMA] / res["gamma"]) * res["gamma"],
+                               atol=1e-12)
+    assert all(s.flags == Status.LINK_OK | Status.ENABLED for s in rest)
+    assert max(s.x for s in rest) > 0.32 and rest[-1].L == 0.9
+
+
+def test_writes_are_refused_before_enable_and_reads_work(stepping_board):
+    async def scenario():
+        driver = await connected(stepping_board, enable=False)
+        sample = await driver.read()
+        with pytest.raises(DriverError, match="cannot write while open"):
+            await driver.write(1.0, 0.0)
+        await driver.close()
+        return sample
+
+    assert run(scenario()).x == pytest.approx(0.3, abs=2e-6)
+    assert stepping_board.snapshot().applied_v == (0.0, 0.0)
+
+
+def test_the_board_watchdog_stops_the_crane_and_the_driver_faults(stepping_board):
+    async def scenario():
+        driver = await connected(stepping_board)
+        await driver.write(4.0, 0.0)
+        await driver.read()
+        applied = []
+        with pytest.raises(DriverError, match="watchdog tripped"):
+            for _ in range(10):          # the host keeps reading but stopped commanding
+                applied.append(stepping_board.snapshot().applied_v)
+                await driver.read()
+        assert driver.state is DriverState.FAULT and len(applied) == 4
+        assert stepping_board.snapshot().applied_v == (0.0, 0.0)
+        assert stepping_board.snapshot().watchdog_tripped
+        await driver.reset_fault()
+        latched = await driver.read()
+        await driver.enable()
+        await driver.write(2.0, 0.0)
+        cleared = await driver.read()
+        await driver.close()
+        return latched, cleared
+
+    latched, cleared = run(scenario())
+    assert latched.flags == Status.LINK_OK | Status.WATCHDOG    # latched until an enable
+    assert cleared.flags == Status.LINK_OK | Status.ENABLED
+    assert not stepping_board.snapshot().enabled   # close() disabled the amplifiers
+
+
+def test_killing_the_board_faults_the_driver_within_a_few_periods():
+    async def scenario(emulator):
+        driver = await connected(emulator)
+        for _ in range(3):
+            await driver.write(1.0, 0.0)
+            await driver.read()
+        emulator.kill()
+        killed = time.monotonic()
+        with pytest.raises(DriverError, match="link to .* lost"):
+            for _ in range(100):
+                await driver.write(1.0, 0.0)
+                await driver.read()
+        elapsed = time.monotonic() - killed
+        reason = driver.fault_reason
+        await driver.safe_stop()   # nothing left to stop: must neither raise nor hide why
+        state, reason_after = driver.state, driver.fault_reason
+        await driver.close()
+        return elapsed, reason, reason_after, state
+
+    emulator = BoardEmulator(paced=True)
+    emulator.start()
+    elapsed, reason, reason_after, state = run(scenario(emulator))
+    assert state is DriverState.FAULT and reason_after == reason
+    assert "lost" in reason and "no sample" not in reason
+    assert elapsed < 0.5
+
+
+class ScriptedBoard:
+    """A pty whose board end is this test: answers Hello and Disable, then sends `reports`."""
+
+    def __init__(self, reports=1, answer=True):
+        self.master, self.slave = os.openpty()
+        os.set_blocking(self.master, False)
+        tty.setraw(self.slave)
+        self.device = os.ttyname(self.slave)
+        self.reports, self.answer = reports, answer
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        decoder, seq = wire.Decoder(), 0
+        while not self._stop.wait(0.001):
+            try:
+                frames = decoder.feed(os.read(self.master, 4096))
+            except (BlockingIOError, OSError):
+                continue
+            for frame in frames if self.answer else ():
+                msg = frame.message
+                if isinstance(msg, wire.Hello):
+                    reply = wire.Info(frame.seq, wire.PROTOCOL_VERSION, wire.INFO_PACED, 4,
+                                      10_000, 50)
+                else:
+                    reply = wire.Ack(frame.seq, msg.TYPE)
+                out = wire.encode(reply, seq)
+                for tick in range(self.reports if isinstance(msg, wire.Disable) else 0):
+                    out += wire.encode(wire.Report(tick, 0, 0, 0, 0, 0, 0, 0, 0), seq + 1 + tick)
+                os.write(self.master, out)
+                seq += 1 + self.reports
+
+    def close(self):
+        self._stop.set()
+        self._thread.join()
+        os.close(self.master)
+        os.close(self.slave)
+
+
+def test_a_board_that_goes_silent_faults_the_driver_after_three_periods():
+    board = ScriptedBoard(reports=1)
+
+    async def scenario():
+        driver = SerialDriver(default_config(), device=board.device)
+        await driver.open()
+        await driver.read()
+        started = time.monotonic()
+        with pytest.raises(DriverError, match="no sample from the board .* within 30 ms"):
+            await driver.read()
+        waited = time.monotonic() - started
+        await driver.close()
+        return waited, driver
+
+    try:
+        waited, driver = run(scenario())
+    finally:
+        board.close()
+    assert waited >= 0.029
+
+
+def test_a_device_without_a_board_is_refused_naming_the_device():
+    board = ScriptedBoard(answer=False)
+    try:
+        driver = SerialDriver(default_config(), device=board.device, reply_timeout_s=0.05)
+        with pytest.raises(DriverError, match=f"no interface board answers on {board.device}"):
+            run(driver.open())
+    finally:
+        board.close()
+    missing = SerialDriver(default_config(), device="/dev/no-such-board")
+    with pytest.raises(DriverError, match="cannot open /dev/no-such-board"):
+        run(missing.open())
+
+
+def test_corrupted_frames_from_the_board_are_counted_and_never_used(stepping_board):
+    forged = bytearray(wire.encode(wire.Report(7, 10**6, 10**6, 0, 0, 0, 0, 1, 0), seq=200))
+    forged[6] ^= 0x04
+
+    async def scenario():
+        driver = await connected(stepping_board)
+        samples = []
+        for k in range(12):
+            if k in (3, 7):
+                stepping_board.inject(b"\x13\x37\x7e\x05" + bytes(forged))
+            await driver.write(0.5, 0.0)
+            samples.append(await driver.read())
+        stats = driver.link_stats()
+        await driver.close()
+        return samples, stats
+
+    samples, stats = run(scenario())
+    assert stats["errors"] >= 2 and stats["last_error"]
+    assert all(abs(s.x - 0.3) < 0.01 for s in samples)          # the forged 1.6 m never showed
+    assert [round(s.t, 6) for s in samples] == [round(0.01 * k, 6) for k in range(1, 13)]
+
+
+def test_a_command_corrupted_on_its_way_is_dropped_by_the_board(stepping_board):
+    async def scenario():
+        driver = await connected(stepping_board)
+        await driver.write(2.0, 0.0)
+        await driver.read()
+        bad = bytearray(wire.encode(wire.Command(wire.volts_to_dac(9.0), 0), seq=99))
+        bad[-2] ^= 0x01
+        driver._writer.write(bytes(bad))
+        await driver.read()
+        stats = driver.link_stats()
+        await driver.close()
+        return stats
+
+    stats = run(scenario())
+    assert stats["board_rx_errors"] == 1
+    snapshot = stepping_board.snapshot()
+    assert "CRC mismatch" in snapshot.last_rx_error
+
+
+def test_construction_refuses_what_the_board_cannot_do():
+    with pytest.raises(ConfigError, match="voltage_limit_v = 12 V exceeds"):
+        SerialDriver(default_config().replace_crane(voltage_limit_v=12.0), device="/dev/x")
+    with pytest.raises(ConfigError, match="device must be a serial device path"):
+        SerialDriver(default_config(), device="")
+    with pytest.raises(ConfigError, match="watchdog_ms"):
+        SerialDriver(default_config(), device="/dev/x", watchdog_ms=0)
+    assert driver_class("serial") is SerialDriver
+
+
+def test_the_daemon_holds_the_crane_through_the_board(stepping_board, tmp_path):
+    from antiswing.daemon.loop import FastClock
+    from antiswing.daemon.service import CraneService
+
+    async def scenario():
+        driver = SerialDriver(default_config(), device=stepping_board.device, **PATIENT)
+        service = CraneService(driver, default_config(), tmp_path, clock=FastClock())
+        task = asyncio.create_task(service.run(max_ticks=150))
+        while service.loop.tick == 0:
+            await asyncio.sleep(0.001)
+        await service.call(service.cmd_enable)
+        await task
+        return service
+
+    service = run(scenario())
+    assert service.last_sample.t == pytest.approx(1.5)
+    assert abs(service.last_sample.x - 0.3) < 0.005
+    assert stepping_board.snapshot().rx_errors == 0 and not stepping_board.snapshot().enabled
+
+
+@pytest.mark.integration
+def test_the_board_emulator_command_serves_a_driver_until_killed():
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        device = proc.stdout.readline().strip()
+
+        async def scenario():
+            driver = SerialDriver(default_config(), device=device, **PATIENT)
+            await driver.open()
+            sample = await driver.read()
+            os.kill(proc.pid, signal.SIGKILL)
+            with pytest.raises(DriverError, match="lost"):
+                for _ in range(100):
+                    await driver.read()
+            return sample, driver.state
+
+        sample, state = run(scenario())
+    finally:
+        proc.kill()
+        proc.wait(5)
+    assert sample.x == pytest.approx(0.3, abs=2e-6) and state is DriverState.FAULT
+
+
+@pytest.mark.integration
+def test_the_board_emulator_command_exits_cleanly_on_sigterm():
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator", "--step"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    device = proc.stdout.readline().strip()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(5) == 0 and device.startswith("/dev/")
+    assert "SIGINT or SIGTERM stops it" in proc.stderr.read()
