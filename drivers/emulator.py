@@ -32,6 +32,8 @@ from antiswing.sim.sensors import CHANNELS, Sensors
 DEFAULT_WATCHDOG_MS = 50
 MAX_WATCHDOG_MS = 1000
 TX_BACKLOG_LIMIT = 4096   # bytes the board queues for a host that does not read; then it drops
+REALTIME_PRIORITY = 11    # SCHED_FIFO level: one above the daemon's control thread, as a
+                          # board's timer interrupt would preempt the host
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +158,7 @@ class BoardEmulator:
                  paced: bool = True, period_s: float = CONTROL_DT,
                  watchdog_ms: int = DEFAULT_WATCHDOG_MS, sensors: str = "realistic",
                  noise_counts: float = 0.0, seed: int | None = None,
-                 start: dict[str, float] | None = None) -> None:
+                 start: dict[str, float] | None = None, realtime: bool = False) -> None:
         if not 1 <= watchdog_ms <= MAX_WATCHDOG_MS:
             raise InputError(f"watchdog_ms must be in 1..{MAX_WATCHDOG_MS}, got {watchdog_ms}")
         if not period_s > 0:
@@ -170,6 +172,7 @@ class BoardEmulator:
         Plant(self.firmware.plant.params, self.firmware.plant.state, dt=period_s).step(0.0, 0.0)
         self.device = ""
         self.tx_dropped = 0
+        self.realtime = realtime   # ask for SCHED_FIFO; becomes False where it is not permitted
         self._lock = threading.Lock()
         self._tx = bytearray()
         self._master = self._slave = -1
@@ -227,6 +230,11 @@ class BoardEmulator:
 
     # --- the board's main loop -----------------------------------------------------------------
     def _run(self) -> None:
+        if self.realtime:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            except (AttributeError, OSError):
+                self.realtime = False
         selector = selectors.DefaultSelector()
         selector.register(self._master, selectors.EVENT_READ, "host")
         selector.register(self._stop_r, selectors.EVENT_READ, "stop")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 
 from antiswing.cli import UsageError
 from antiswing.sim.effects import parse_effects
@@ -45,15 +46,17 @@ def run(args) -> int:
     config = load_config(args.config) if args.config else default_config()
     emulator = open_emulator(config, parse_effects(args.effects), paced=not args.step,
                              watchdog_ms=args.watchdog_ms, sensors=args.sensors,
-                             noise_counts=args.noise_counts, seed=args.seed)
+                             noise_counts=args.noise_counts, seed=args.seed, realtime=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop.set())
     try:
         print(emulator.device, flush=True)
         mode = "stepping on each poll" if args.step else "paced at 100 Hz"
-        print(f"board emulator {mode} on {emulator.device}; SIGINT or SIGTERM stops it",
-              file=sys.stderr, flush=True)
+        time.sleep(0.05)   # let the board's thread ask for its priority before saying
+        priority = "real-time priority" if emulator.realtime else "normal priority"
+        print(f"board emulator {mode} ({priority}) on {emulator.device}; SIGINT or SIGTERM "
+              "stops it", file=sys.stderr, flush=True)
         while not stop.wait(0.5):
             pass
     finally:
