@@ -14,6 +14,7 @@ import asyncio
 import contextlib
 import itertools
 import logging
+import os
 
 import serial
 import serial_asyncio_fast
@@ -76,19 +77,25 @@ class SerialDriver(Driver):
             # whatever the board sent while nobody listened is stale
             self._writer.transport.serial.reset_input_buffer()
         except (serial.SerialException, OSError, ValueError) as exc:
-            raise DriverError(f"driver serial: cannot open {self.device}: {exc}") from exc
+            reason = os.strerror(exc.errno) if getattr(exc, "errno", None) else str(exc)
+            raise DriverError(f"driver serial: cannot open {self.device}: {reason}") from exc
         self._task = asyncio.create_task(self._receive(), name=f"serial-rx {self.device}")
         try:
-            info = await self._request(wire.Hello())
-        except DriverError as exc:
+            await self._handshake()
+        except DriverError:
             await self._close()
+            raise
+
+    async def _handshake(self) -> None:
+        """Identify the board, take its period and encoder decoding, leave it disabled."""
+        try:
+            info = await self._request(wire.Hello(), expect=wire.Info)
+        except DriverError as exc:
             raise DriverError(f"driver serial: no interface board answers on {self.device} "
                               f"({exc})") from exc
-        if not isinstance(info, wire.Info) or info.version != wire.PROTOCOL_VERSION:
-            await self._close()
+        if info.version != wire.PROTOCOL_VERSION:
             raise ProtocolError(f"driver serial: the board on {self.device} speaks protocol "
-                                f"{getattr(info, 'version', '?')}, this driver "
-                                f"{wire.PROTOCOL_VERSION}")
+                                f"version {info.version}, this driver {wire.PROTOCOL_VERSION}")
         self.info = info
         self.period_s = info.period_us / 1e6
         self.resolutions = encoder_resolutions(info.edges_per_line)
@@ -157,17 +164,21 @@ class SerialDriver(Driver):
         self._writer.write(wire.encode(message, seq))
         return seq
 
-    async def _request(self, message: wire.Message) -> wire.Message:
-        """Send a request and wait for the board's answer to it (Info or Ack)."""
+    async def _request(self, message: wire.Message, expect: type = wire.Ack) -> wire.Message:
+        """Send a request and wait for the board's answer to it, of type `expect`."""
         future = asyncio.get_running_loop().create_future()
         seq = self._send(message)
         self._pending[seq] = future
         try:
-            return await asyncio.wait_for(future, self.reply_timeout_s)
+            reply = await asyncio.wait_for(future, self.reply_timeout_s)
         except asyncio.TimeoutError:
             self._pending.pop(seq, None)
             raise DriverError(f"driver serial: the board did not answer {message.TYPE.name} "
                               f"within {self.reply_timeout_s * 1000:g} ms") from None
+        if not isinstance(reply, expect):
+            raise ProtocolError(f"driver serial: the board answered {message.TYPE.name} with "
+                                f"{reply.TYPE.name}, expected {expect.TYPE.name}")
+        return reply
 
     # --- lifecycle hooks -----------------------------------------------------------------------
     async def _enable(self) -> None:

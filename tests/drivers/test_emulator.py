@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 
+from antiswing.cli import main
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.emulator import BoardEmulator, BoardFirmware
 from antiswing.errors import InputError
@@ -196,3 +197,15 @@ def test_garbage_injected_toward_the_host_arrives_between_whole_frames(paced_boa
     emulator.inject(b"\x00\xff\x7e\x13\x37")
     frames = read_frames(fd, decoder, 0.1)
     assert frames and decoder.errors >= 1
+
+
+@pytest.mark.parametrize("argv, status, message", [
+    (["--watchdog-ms", "0"], 2, "--watchdog-ms must be in 1..1000, got 0"),
+    (["--sensors", "ideal", "--noise-counts", "2"], 2, "--noise-counts needs --sensors realistic"),
+    (["--effects", "no_such_effect"], 1, "unknown effect 'no_such_effect'"),
+    (["--config", "/no/such/crane.json"], 1, "/no/such/crane.json"),
+])
+def test_board_emulator_command_refuses_bad_options(argv, status, message, capsys):
+    assert main(["board-emulator", *argv]) == status
+    captured = capsys.readouterr()
+    assert message in captured.err and captured.out == ""

@@ -17,7 +17,7 @@ from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import DriverState, Status, driver_class
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.serial import SerialDriver
-from antiswing.errors import ConfigError, DriverError
+from antiswing.errors import ConfigError, DriverError, ProtocolError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.params import default_config
@@ -147,12 +147,12 @@ def test_killing_the_board_faults_the_driver_within_a_few_periods():
 class ScriptedBoard:
     """A pty whose board end is this test: answers Hello and Disable, then sends `reports`."""
 
-    def __init__(self, reports=1, answer=True):
+    def __init__(self, reports=1, answer=True, version=wire.PROTOCOL_VERSION):
         self.master, self.slave = os.openpty()
         os.set_blocking(self.master, False)
         tty.setraw(self.slave)
         self.device = os.ttyname(self.slave)
-        self.reports, self.answer = reports, answer
+        self.reports, self.answer, self.version = reports, answer, version
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -167,7 +167,7 @@ class ScriptedBoard:
             for frame in frames if self.answer else ():
                 msg = frame.message
                 if isinstance(msg, wire.Hello):
-                    reply = wire.Info(frame.seq, wire.PROTOCOL_VERSION, wire.INFO_PACED, 4,
+                    reply = wire.Info(frame.seq, self.version, wire.INFO_PACED, 4,
                                       10_000, 50)
                 else:
                     reply = wire.Ack(frame.seq, msg.TYPE)
@@ -216,6 +216,16 @@ def test_a_device_without_a_board_is_refused_naming_the_device():
     missing = SerialDriver(default_config(), device="/dev/no-such-board")
     with pytest.raises(DriverError, match="cannot open /dev/no-such-board"):
         run(missing.open())
+
+
+def test_a_board_speaking_another_protocol_version_is_refused():
+    board = ScriptedBoard(version=2)
+    try:
+        driver = SerialDriver(default_config(), device=board.device)
+        with pytest.raises(ProtocolError, match="speaks protocol version 2, this driver 1"):
+            run(driver.open())
+    finally:
+        board.close()
 
 
 def test_corrupted_frames_from_the_board_are_counted_and_never_used(stepping_board):
