@@ -177,7 +177,7 @@ class BoardEmulator:
         self._tx = bytearray()
         self._master = self._slave = -1
         self._thread: threading.Thread | None = None
-        self._stop_r, self._stop_w = -1, -1
+        self._wake_r, self._wake_w = -1, -1
         self._t0 = 0.0
 
     # --- lifecycle ---------------------------------------------------------------------------
@@ -187,7 +187,9 @@ class BoardEmulator:
         tty.setraw(self._slave)
         os.set_blocking(self._master, False)
         self.device = os.ttyname(self._slave)
-        self._stop_r, self._stop_w = os.pipe()
+        # a byte on this pipe wakes the board's thread: to stop, or to send injected bytes
+        self._wake_r, self._wake_w = os.pipe()
+        self._stopping = False
         self._t0 = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="board-emulator", daemon=True)
         self._thread.start()
@@ -195,13 +197,14 @@ class BoardEmulator:
 
     def stop(self) -> None:
         if self._thread is not None:
-            os.write(self._stop_w, b"x")
+            self._stopping = True
+            os.write(self._wake_w, b"x")
             self._thread.join(5.0)
             self._thread = None
-        for fd in (self._master, self._slave, self._stop_r, self._stop_w):
+        for fd in (self._master, self._slave, self._wake_r, self._wake_w):
             if fd >= 0:
                 os.close(fd)
-        self._master = self._slave = self._stop_r = self._stop_w = -1
+        self._master = self._slave = self._wake_r = self._wake_w = -1
 
     kill = stop   # the host sees the same thing either way: its end of the pty hangs up
 
@@ -218,9 +221,10 @@ class BoardEmulator:
             return self.firmware.snapshot()
 
     def inject(self, raw: bytes) -> None:
-        """Queue raw bytes toward the host, between whole frames."""
+        """Send raw bytes toward the host now, between whole frames."""
         with self._lock:
             self._tx += raw
+        os.write(self._wake_w, b"w")
 
     def now(self) -> float:
         """Board time: the monotonic clock when paced, else the plant's own time."""
@@ -237,7 +241,7 @@ class BoardEmulator:
                 self.realtime = False
         selector = selectors.DefaultSelector()
         selector.register(self._master, selectors.EVENT_READ, "host")
-        selector.register(self._stop_r, selectors.EVENT_READ, "stop")
+        selector.register(self._wake_r, selectors.EVENT_READ, "wake")
         period = self.firmware.period_s
         next_tick = period
         while True:
@@ -245,10 +249,13 @@ class BoardEmulator:
             if self._tx:
                 timeout = 0.001 if timeout is None else min(timeout, 0.001)
             for key, _ in selector.select(timeout):
-                if key.data == "stop":
+                if key.data == "host":
+                    self._receive()
+                    continue
+                os.read(self._wake_r, 64)
+                if self._stopping:
                     selector.close()
                     return
-                self._receive()
             if self.firmware.paced and self.now() >= next_tick:
                 with self._lock:
                     self._queue(self.firmware.tick(self.now()))

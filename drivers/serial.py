@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import errno
 import itertools
 import logging
 import os
@@ -29,6 +30,14 @@ log = logging.getLogger("antiswing.drivers.serial")
 
 DEFAULT_BAUDRATE = 250_000     # a 37-byte report at 100 Hz uses 15 % of it
 REPLY_TIMEOUT_S = 0.25
+
+
+def _open_failure(exc: Exception) -> str:
+    """Why a device would not open, in a few words (pyserial repeats the errno twice)."""
+    code = getattr(exc, "errno", None)
+    if code in (errno.EAGAIN, errno.EWOULDBLOCK):
+        return "in use by another process (it holds the port's lock)"
+    return os.strerror(code) if code else str(exc)
 
 
 class SerialDriver(Driver):
@@ -73,12 +82,12 @@ class SerialDriver(Driver):
         self.decoder = wire.Decoder()
         try:
             self._reader, self._writer = await serial_asyncio_fast.open_serial_connection(
-                url=self.device, baudrate=self.baudrate)
+                url=self.device, baudrate=self.baudrate, exclusive=True)
             # whatever the board sent while nobody listened is stale
             self._writer.transport.serial.reset_input_buffer()
         except (serial.SerialException, OSError, ValueError) as exc:
-            reason = os.strerror(exc.errno) if getattr(exc, "errno", None) else str(exc)
-            raise DriverError(f"driver serial: cannot open {self.device}: {reason}") from exc
+            raise DriverError(f"driver serial: cannot open {self.device}: "
+                              f"{_open_failure(exc)}") from exc
         self._task = asyncio.create_task(self._receive(), name=f"serial-rx {self.device}")
         try:
             await self._handshake()

@@ -218,6 +218,19 @@ def test_a_device_without_a_board_is_refused_naming_the_device():
         run(missing.open())
 
 
+def test_a_board_already_in_use_is_refused(stepping_board):
+    async def scenario():
+        first = await connected(stepping_board, enable=False)
+        second = SerialDriver(default_config(), device=stepping_board.device)
+        with pytest.raises(DriverError, match="in use by another process"):
+            await second.open()
+        sample = await first.read()    # the first link is undisturbed
+        await first.close()
+        return sample
+
+    assert run(scenario()).x == pytest.approx(0.3, abs=2e-6)
+
+
 def test_a_board_speaking_another_protocol_version_is_refused():
     board = ScriptedBoard(version=2)
     try:
