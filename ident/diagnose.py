@@ -206,9 +206,9 @@ def rank(series: Series, base: CraneModel, wins: Windows, progress=None) -> tupl
 
 
 def candidate_document(item: Scored, series: Series, wins: Windows,
-                       residual: np.ndarray) -> dict:
+                       seen: evidence.Observed) -> dict:
     """The CONTRACTS §3 entry of one candidate (plus its fitted values and look-alikes);
-    `residual` is the base model's equation residual, quoted by the evidence."""
+    `seen` is what the data show of the model as it stands, quoted by the evidence."""
     measured = series.y[wins.samples()].reshape(-1, 4)
     after = fit_percent(measured, item.predictions.reshape(-1, 4))
     values = Free((item.spec,)).with_theta(item.theta)[0].values
@@ -221,7 +221,7 @@ def candidate_document(item: Scored, series: Series, wins: Windows,
            "params": {name: {"value": float(v), "stderr": _finite(s)}
                       for name, v, s in zip(Free((item.spec,)).names, item.theta,
                                             item.stderr)},
-           "evidence": evidence.sentence(item.spec.with_values(values), series, residual),
+           "evidence": evidence.sentence(item.spec.with_values(values), series, seen),
            "held_out_error": normalised_error(item.held_out_sse.sum())}
     if item.explained_by:
         doc["explained_by"] = item.explained_by

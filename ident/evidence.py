@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -13,6 +14,19 @@ _DRIVE = {"x": ("trolley", "force", "m/s", "m"), "gamma": ("jib", "torque", "rad
 _SWING = {"phi": "in-plane swing φ", "theta": "out-of-plane swing θ"}
 
 
+@dataclasses.dataclass(frozen=True)
+class Observed:
+    """What the data show of the model as it stands: its equation residual (N, 4) (residuals.
+    equation_residuals) and the regimes where its prediction error is created."""
+
+    residual: np.ndarray
+    regimes: dict
+
+    def concentration(self, regime: str) -> float:
+        value = self.regimes.get(regime, {}).get("concentration")
+        return float(value) if value is not None else float("nan")
+
+
 def _missing_friction(series, residual, axis):
     """Per moving sample: (speed, missing friction [V]) — the residual drive force of the base
     model against the motion (friction the model lacks is a force against the motion)."""
@@ -22,11 +36,11 @@ def _missing_friction(series, residual, axis):
     return v[moving], -residual[moving, c] * np.sign(v[moving])
 
 
-def _asymmetric(spec, series, residual):
+def _asymmetric(spec, series, seen):
     part, what, _, _ = _DRIVE[spec.axis]
     dc, db = spec.values["delta_coulomb_v"], spec.values["delta_viscous_vs"]
     more = "+" if dc > 0 else "−"
-    v, missing = _missing_friction(series, residual, spec.axis)
+    v, missing = _missing_friction(series, seen.residual, spec.axis)
     return (f"residual {part} friction differs with the direction of motion (measured: "
             f"{missing[v > 0].mean():+.2f} V moving toward +{spec.axis}, "
             f"{missing[v < 0].mean():+.2f} V toward −{spec.axis}): Coulomb level "
@@ -34,17 +48,19 @@ def _asymmetric(spec, series, residual):
             f"{more}{spec.axis}: friction is direction-dependent, eq. (18)")
 
 
-def _stiction(spec, series, residual):
+def _stiction(spec, series, seen):
     part = _DRIVE[spec.axis][0]
-    return (f"the {part} stays stuck at reversals longer than the model lets it: it breaks "
-            f"away only {spec.values['excess_v']:.2f} V above the Coulomb level, then friction "
-            f"drops at once: stiction, eqs. (19)-(20)")
+    return (f"the {part} stays stuck at reversals longer than the model lets it (the model's "
+            f"error arises at standstill {seen.concentration('standstill'):.1f}× and at "
+            f"reversals {seen.concentration('reversal'):.1f}× as often as their share of time): "
+            f"it breaks away only {spec.values['excess_v']:.2f} V above the Coulomb level, then "
+            f"friction drops at once: stiction, eqs. (19)-(20)")
 
 
-def _stribeck(spec, series, residual):
+def _stribeck(spec, series, seen):
     part, what, unit, _ = _DRIVE[spec.axis]
     scale = spec.values["stribeck_speed"]
-    v, missing = _missing_friction(series, residual, spec.axis)
+    v, missing = _missing_friction(series, seen.residual, spec.axis)
     slow, fast = missing[np.abs(v) < scale], missing[np.abs(v) > 3 * scale]
     measured = (f" (measured: {slow.mean():+.2f} V below {scale:.2g} {unit}, "
                 f"{fast.mean():+.2f} V above {3 * scale:.2g} {unit})"
@@ -54,7 +70,7 @@ def _stribeck(spec, series, residual):
             f"{scale:.3g} {unit}: friction falls with speed, Stribeck")
 
 
-def _position(spec, series, residual):
+def _position(spec, series, seen):
     part, what, _, unit = _DRIVE[spec.axis]
     return (f"residual {part} {what} peaks at one place along the travel: "
             f"{spec.values['bump_v']:+.2f} V of extra friction at {spec.values['position']:.3g} "
@@ -62,7 +78,7 @@ def _position(spec, series, residual):
             f"(wear or a tight spot)")
 
 
-def _tilt(spec, series, residual):
+def _tilt(spec, series, seen):
     tilt = spec.values["tilt_rad"]
     crane = series.config.crane
     # gravity along the tilted jib pulls on trolley and load alike; the drive pushes M only
@@ -70,14 +86,14 @@ def _tilt(spec, series, residual):
              * crane.gravity_ms2 * math.sin(tilt) / crane.motor_gain_x)
     toward = "+x (outward)" if tilt > 0 else "−x (inward)"
     v = series.yd[:, 0]
-    force = residual[:, 0]
+    force = seen.residual[:, 0]
     return (f"residual trolley force is a constant {volts:+.2f} V toward {toward} whatever the "
             f"speed and direction (measured: {force[v > STANDSTILL].mean():+.2f} V moving out, "
             f"{force[v < -STANDSTILL].mean():+.2f} V moving in): gravity pulls along a jib tilted "
             f"by {math.degrees(tilt):.2f}°")
 
 
-def _damping(spec, series, residual):
+def _damping(spec, series, seen):
     c = spec.values["damping_per_s"]
     half = 2.0 * math.log(2.0) / c if c > 0 else math.inf
     return (f"the {_SWING[spec.axis]} loses energy the model keeps: a residual torque "
@@ -85,25 +101,25 @@ def _damping(spec, series, residual):
             f"{half:.0f} s): linear swing damping")
 
 
-def _drag(spec, series, residual):
+def _drag(spec, series, seen):
     k = spec.values["drag_per_rad"]
     return (f"the {_SWING[spec.axis]} residual grows with the square of the swing rate "
             f"(k = {k:.3g} 1/rad): large swings decay faster than small ones, aerodynamic drag")
 
 
-def _delay(spec, series, residual):
+def _delay(spec, series, seen):
     part = _DRIVE[spec.axis][0]
     return (f"the {part} responds to the command {1000 * spec.values['delay_s']:.0f} ms late, "
             f"with the response's shape unchanged: a transport delay in the drive")
 
 
-def _lag(spec, series, residual):
+def _lag(spec, series, seen):
     part = _DRIVE[spec.axis][0]
     return (f"the {part}'s acceleration rises over {1000 * spec.values['tau_s']:.0f} ms after a "
             f"command step instead of at once: a first-order lag of the drive")
 
 
-def _saturation(spec, series, residual):
+def _saturation(spec, series, seen):
     part = _DRIVE[spec.axis][0]
     axis = 0 if spec.axis == "x" else 1
     level = spec.values["level_v"]
@@ -112,7 +128,7 @@ def _saturation(spec, series, residual):
             f"({100 * share:.0f} % of the samples are above): the amplifier clips")
 
 
-def _offset(spec, series, residual):
+def _offset(spec, series, seen):
     offset = spec.values["offset"]
     unit = "m" if spec.axis == "x" else "rad"
     return (f"the {spec.axis} measurement is shifted by a constant {offset:+.4g} {unit}: the "
@@ -120,7 +136,7 @@ def _offset(spec, series, residual):
             f"initialisation)")
 
 
-def _cable(spec, series, residual):
+def _cable(spec, series, seen):
     nominal = series.config.crane.cable_length_m
     real = nominal + spec.values["delta_m"]
     g = series.config.crane.gravity_ms2
@@ -129,8 +145,10 @@ def _cable(spec, series, residual):
             f"{nominal:.3f} m")
 
 
-def _backlash(spec, series, residual):
-    return (f"after each reversal of the slewing command the jib coasts for a moment with no "
+def _backlash(spec, series, seen):
+    return (f"after each reversal of the slewing command (where the model's error arises "
+            f"{seen.concentration('reversal'):.1f}× as often as their share of time) the jib "
+            f"coasts for a moment with no "
             f"drive torque: the gear has {1000 * spec.values['dead_band_rad']:.1f} mrad of play "
             f"that the motor must cross first (backlash)")
 
@@ -144,12 +162,11 @@ _SENTENCES = {
 }
 
 
-def sentence(spec: EffectSpec, series, residual: np.ndarray) -> str:
-    """The evidence for a fitted effect, quoting the fit and, where it shows directly, the
-    base model's equation residual (N, 4) (residuals.equation_residuals); effects without a
-    sentence say their physics."""
+def sentence(spec: EffectSpec, series, seen: Observed) -> str:
+    """The evidence for a fitted effect, quoting the fit and, where it shows directly, what
+    the data show of the model as it stands; effects without a sentence say their physics."""
     writer = _SENTENCES.get(spec.effect.name)
-    return writer(spec, series, residual) if writer else spec.effect.physics
+    return writer(spec, series, seen) if writer else spec.effect.physics
 
 
 # Pairs that predict alike on ordinary closed-loop data, and the experiment that separates them.

@@ -9,7 +9,7 @@ import numpy as np
 
 from antiswing.errors import IdentificationError, InputError
 from antiswing.ident import diagnose as dg
-from antiswing.ident import residuals
+from antiswing.ident import evidence, residuals
 from antiswing.ident.fitting import MAX_FIT_WINDOWS, fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
@@ -99,8 +99,9 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     summary, (wins, spread, sse, pred) = _prediction_summary(series, model, horizon_s)
     weighted = (pred - series.y[wins.samples()]) / spread
     ranked, _ = dg.rank(series, model, wins, progress)
-    miss = residuals.equation_residuals(series, model)
-    docs = [dg.candidate_document(item, series, wins, miss) for item in ranked]
+    regimes = residuals.regimes(series, wins, weighted)
+    seen = evidence.Observed(residuals.equation_residuals(series, model), regimes)
+    docs = [dg.candidate_document(item, series, wins, seen) for item in ranked]
     floor = residuals.noise_floor(series, model, wins, spread)
     white = residuals.whiteness(weighted[:, -1, :])
     return {
@@ -116,7 +117,7 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
                                      series.u[wins.samples().ravel()]),
             "horizon_whiteness": white,
             "against_states": residuals.against_states(series, model),
-            "regimes": residuals.regimes(series, wins, weighted),
+            "regimes": regimes,
             "worst_windows": residuals.worst_windows(series, wins, sse),
         },
         "criterion": (f"significant when the held-out normalised error falls by at least "
