@@ -91,7 +91,7 @@ def _handshake(url: str) -> socket.socket:
 
 
 def _frames(buffer: bytearray):
-    """Complete frames' payloads from the front of `buffer` (consumed)."""
+    """(opcode, payload) of the complete frames at the front of `buffer` (consumed)."""
     out = []
     while len(buffer) >= 2:
         size, offset = buffer[1] & 0x7F, 2
@@ -105,9 +105,18 @@ def _frames(buffer: bytearray):
             size, offset = int.from_bytes(buffer[2:10], "big"), 10
         if len(buffer) < offset + size:
             break
-        out.append(bytes(buffer[offset:offset + size]))
+        out.append((buffer[0] & 0x0F, bytes(buffer[offset:offset + size])))
         del buffer[:offset + size]
     return out
+
+
+def _pong(sock: socket.socket, payload: bytes) -> None:
+    """Answer the server's keep-alive ping (uvicorn closes a silent client after 40 s)."""
+    mask = os.urandom(4)
+    body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+    sock.setblocking(True)
+    sock.sendall(bytes([0x8A, 0x80 | len(payload)]) + mask + body)
+    sock.setblocking(False)
 
 
 def _wall(payload: bytes) -> float | None:
@@ -135,7 +144,10 @@ def run_clients(url: str, n: int, start: float, end: float) -> dict:
             buffer = key.data[0]
             buffer += key.fileobj.recv(1 << 16)
             now = time.time()
-            for payload in _frames(buffer):
+            for opcode, payload in _frames(buffer):
+                if opcode == 0x9:
+                    _pong(key.fileobj, payload)
+                    continue
                 wall = _wall(payload)
                 if wall is not None and start <= now < end:
                     latencies.append(now - wall)
