@@ -40,6 +40,14 @@ def _open_failure(exc: Exception) -> str:
     return os.strerror(code) if code else str(exc)
 
 
+def _name(kind, value: int) -> str:
+    """An enum member's name, or the raw code of one this driver does not know."""
+    try:
+        return kind(value).name
+    except ValueError:
+        return f"0x{value:02x}"
+
+
 class SerialDriver(Driver):
     name = "serial"
 
@@ -105,6 +113,10 @@ class SerialDriver(Driver):
         if info.version != wire.PROTOCOL_VERSION:
             raise ProtocolError(f"driver serial: the board on {self.device} speaks protocol "
                                 f"version {info.version}, this driver {wire.PROTOCOL_VERSION}")
+        if info.period_us == 0 or info.edges_per_line not in (1, 2, 4):
+            raise ProtocolError(f"driver serial: the board on {self.device} describes itself "
+                                f"impossibly: period {info.period_us} us, "
+                                f"{info.edges_per_line} edges per encoder line")
         self.info = info
         self.period_s = info.period_us / 1e6
         self.resolutions = encoder_resolutions(info.edges_per_line)
@@ -156,8 +168,8 @@ class SerialDriver(Driver):
         future = self._pending.pop(getattr(msg, "reply_to", -1), None)
         if isinstance(msg, wire.Nack):
             self.nacks += 1
-            reason = (f"the board refused {wire.MsgType(msg.of_type).name}: "
-                      f"{wire.NackCode(msg.code).name}")
+            reason = (f"the board refused {_name(wire.MsgType, msg.of_type)}: "
+                      f"{_name(wire.NackCode, msg.code)}")
             log.warning("%s", reason)
             if future is not None and not future.done():
                 future.set_exception(ProtocolError(f"driver serial: {reason}"))
@@ -247,6 +259,10 @@ class SerialDriver(Driver):
 
     # --- diagnostics -----------------------------------------------------------------------------
     def reconfigure(self, config: CraneConfig) -> None:
+        # not refused here: the service has switched to `config` already; the DAC saturates
+        if config.crane.voltage_limit_v > wire.DAC_FULL_SCALE_V:
+            log.warning("voltage_limit_v = %g V: the board's DAC saturates at ±%g V",
+                        config.crane.voltage_limit_v, wire.DAC_FULL_SCALE_V)
         self.config = config
 
     def link_stats(self) -> dict:

@@ -147,12 +147,14 @@ def test_killing_the_board_faults_the_driver_within_a_few_periods():
 class ScriptedBoard:
     """A pty whose board end is this test: answers Hello and Disable, then sends `reports`."""
 
-    def __init__(self, reports=1, answer=True, version=wire.PROTOCOL_VERSION):
+    def __init__(self, reports=1, answer=True, version=wire.PROTOCOL_VERSION, period_us=10_000,
+                 edges_per_line=4, refuse_code=None):
         self.master, self.slave = os.openpty()
         os.set_blocking(self.master, False)
         tty.setraw(self.slave)
         self.device = os.ttyname(self.slave)
-        self.reports, self.answer, self.version = reports, answer, version
+        self.reports, self.answer, self.refuse_code = reports, answer, refuse_code
+        self.info = (version, wire.INFO_PACED, edges_per_line, period_us, 50)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
@@ -167,8 +169,9 @@ class ScriptedBoard:
             for frame in frames if self.answer else ():
                 msg = frame.message
                 if isinstance(msg, wire.Hello):
-                    reply = wire.Info(frame.seq, self.version, wire.INFO_PACED, 4,
-                                      10_000, 50)
+                    reply = wire.Info(frame.seq, *self.info)
+                elif self.refuse_code is not None:
+                    reply = wire.Nack(frame.seq, msg.TYPE, self.refuse_code)
                 else:
                     reply = wire.Ack(frame.seq, msg.TYPE)
                 out = wire.encode(reply, seq)
@@ -231,12 +234,29 @@ def test_a_board_already_in_use_is_refused(stepping_board):
     assert run(scenario()).x == pytest.approx(0.3, abs=2e-6)
 
 
-def test_a_board_speaking_another_protocol_version_is_refused():
-    board = ScriptedBoard(version=2)
+@pytest.mark.parametrize("info, reason", [
+    ({"version": 2}, "speaks protocol version 2, this driver 1"),
+    ({"period_us": 0}, "describes itself impossibly: period 0 us"),
+    ({"edges_per_line": 3}, "3 edges per encoder line"),
+])
+def test_a_board_describing_itself_wrongly_is_refused(info, reason):
+    board = ScriptedBoard(**info)
     try:
         driver = SerialDriver(default_config(), device=board.device)
-        with pytest.raises(ProtocolError, match="speaks protocol version 2, this driver 1"):
+        with pytest.raises(ProtocolError, match=reason):
             run(driver.open())
+    finally:
+        board.close()
+
+
+@pytest.mark.parametrize("code, named", [(2, "BAD_VALUE"), (0x63, "0x63")])
+def test_a_refused_request_fails_with_the_boards_reason(code, named):
+    board = ScriptedBoard(refuse_code=code)
+    try:
+        driver = SerialDriver(default_config(), device=board.device)
+        with pytest.raises(ProtocolError, match=f"the board refused DISABLE: {named}"):
+            run(driver.open())
+        assert driver.nacks == 1
     finally:
         board.close()
 
