@@ -94,14 +94,34 @@ def from_columns(columns: dict, config: CraneConfig | None, source: str = "recor
     extra = {k: np.asarray(v, dtype=float) for k, v in columns.items()
              if k not in REQUIRED and k != "L" and _numeric(v)}
     y = np.stack([data[c] for c in CHANNELS], axis=1)
-    yd = savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=1, delta=dt, axis=0)
-    ydd = savgol_filter(y, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, delta=dt, axis=0)
-    hoisting = np.ptp(L) > 0.0
-    L_dot, L_ddot = ((savgol_filter(L, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=d, delta=dt)
-                      for d in (1, 2)) if hoisting else (np.zeros_like(L), np.zeros_like(L)))
+    yd, ydd = _smoothed_rates(y, dt, gap_after)
+    if np.ptp(L) > 0.0:
+        L_dot, L_ddot = (rates[:, 0] for rates in _smoothed_rates(L[:, None], dt, gap_after))
+    else:
+        L_dot, L_ddot = np.zeros_like(L), np.zeros_like(L)
     return Series(t=t, y=y, u=np.stack([data[c] for c in INPUTS], axis=1), L=L, config=config,
                   dt=dt, gap_after=gap_after, yd=yd, ydd=ydd, L_dot=L_dot, L_ddot=L_ddot,
                   extra=extra)
+
+
+def _smoothed_rates(y: np.ndarray, dt: float, gap_after: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """First and second Savitzky-Golay derivatives of (N, C) samples, each stretch between
+    gaps on its own (a stencil across a gap would read the jump as motion); stretches too
+    short for the stencil get plain differences."""
+    first, second = np.zeros_like(y), np.zeros_like(y)
+    bounds = np.concatenate([[0], np.flatnonzero(gap_after) + 1, [len(y)]])
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        part = y[a:b]
+        if len(part) >= SMOOTH_WINDOW:
+            first[a:b] = savgol_filter(part, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=1, delta=dt,
+                                       axis=0)
+            second[a:b] = savgol_filter(part, SMOOTH_WINDOW, SMOOTH_ORDER, deriv=2, delta=dt,
+                                        axis=0)
+        elif len(part) >= 3:
+            first[a:b] = np.gradient(part, dt, axis=0)
+            second[a:b] = np.gradient(first[a:b], dt, axis=0)
+    return first, second
 
 
 def _numeric(values) -> bool:

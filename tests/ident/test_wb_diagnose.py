@@ -97,3 +97,20 @@ def test_evidence_quotes_a_measured_residual_that_agrees_with_the_fit(recordings
     measured = [float(v) for v in re.findall(r"([+-]\d+\.\d+) V moving", text)]
     assert len(measured) == 2
     assert all(abs(m - fitted) < 0.05 for m in measured)
+
+
+def test_a_gap_in_the_recording_does_not_hide_the_effect(recordings, config):
+    """Half a second lost mid-run: no window spans it and rates are smoothed on each side
+    separately, so the tilt is still found."""
+    from antiswing.ident.series import from_columns
+
+    series = recordings([make_spec(get("rail_tilt"), "x", {"tilt_rad": 0.02})])
+    keep = np.ones(len(series), dtype=bool)
+    keep[1500:1550] = False
+    columns = {"t": series.t[keep], "u_x": series.u[keep, 0], "u_gamma": series.u[keep, 1],
+               **{c: series.y[keep, i] for i, c in enumerate(("x", "gamma", "phi", "theta"))}}
+    gapped = from_columns(columns, config)
+    assert gapped.gap_after.sum() == 1
+    doc = workbench.diagnose(gapped)
+    assert doc["missing"][:1] == ["rail_tilt:x"]
+    assert doc["candidates"][0]["error_reduction"] > 0.8
