@@ -234,19 +234,14 @@ class BoardEmulator:
 
     # --- the board's main loop -----------------------------------------------------------------
     def _run(self) -> None:
-        if self.realtime:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-            except (AttributeError, OSError):
-                self.realtime = False
+        self._ask_realtime()
         selector = selectors.DefaultSelector()
         selector.register(self._master, selectors.EVENT_READ, "host")
         selector.register(self._wake_r, selectors.EVENT_READ, "wake")
-        period = self.firmware.period_s
-        next_tick = period
+        next_tick = self.firmware.period_s
         while True:
             timeout = max(0.0, next_tick - self.now()) if self.firmware.paced else None
-            if self._tx:
+            if self._tx:   # a host slow to read: retry the write soon
                 timeout = 0.001 if timeout is None else min(timeout, 0.001)
             for key, _ in selector.select(timeout):
                 if key.data == "host":
@@ -256,12 +251,26 @@ class BoardEmulator:
                 if self._stopping:
                     selector.close()
                     return
-            if self.firmware.paced and self.now() >= next_tick:
-                with self._lock:
-                    self._queue(self.firmware.tick(self.now()))
-                # missed periods are skipped, not replayed in a burst
-                next_tick += period * max(1, int((self.now() - next_tick) / period) + 1)
+            if self.firmware.paced:
+                next_tick = self._tick_if_due(next_tick)
             self._flush()
+
+    def _ask_realtime(self) -> None:
+        if self.realtime:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            except (AttributeError, OSError):
+                self.realtime = False
+
+    def _tick_if_due(self, next_tick: float) -> float:
+        """Run the period that is due, if one is; returns the next deadline."""
+        if self.now() < next_tick:
+            return next_tick
+        with self._lock:
+            self._queue(self.firmware.tick(self.now()))
+        # deadlines stay on the k·period grid; missed periods are skipped, not replayed in a burst
+        period = self.firmware.period_s
+        return next_tick + period * (int((self.now() - next_tick) / period) + 1)
 
     def _receive(self) -> None:
         try:
