@@ -27,10 +27,18 @@ def model_specs(text: str | None) -> list[EffectSpec]:
     return parse_effects(text, use="start")
 
 
+def base_model(series: Series, specs: Sequence[EffectSpec] = ()) -> CraneModel:
+    """The parameter file's model (its effects included) less any effect `specs` will fit."""
+    model = CraneModel.from_config(series.config)
+    listed = {spec.label for spec in specs}
+    return CraneModel(model.config, tuple(e for e in model.effects if e.label not in listed))
+
+
 def fitted_model(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
                  progress: Progress = None) -> tuple[CraneModel, dict]:
-    """The config's model plus `specs` fitted on the whole recording; and their params."""
-    base = CraneModel.from_config(series.config)
+    """The config's model plus `specs` fitted on the whole recording; and their params. An
+    effect the parameter file already has and `specs` lists again is refitted, not doubled."""
+    base = base_model(series, specs)
     if not specs:
         return base, {}
     if progress:
@@ -161,7 +169,7 @@ def ladder(series: Series, specs: Sequence[EffectSpec], horizon_s: float,
            progress: Progress = None) -> list[dict]:
     """Base → +effect → +effect …: held-out fit percent and error at each step (each step's
     effects fitted on one fold of windows and scored on the other)."""
-    base = CraneModel.from_config(series.config)
+    base = base_model(series, specs)
     wins = windows(series, horizon_s)
     spread = channel_spread(series, wins)
     measured = series.y[wins.samples()].reshape(-1, 4)

@@ -81,9 +81,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _plots(args, series, specs, document) -> list[Path]:
     from antiswing.ident import plots
-    from antiswing.sim.crane_model import CraneModel
+    from antiswing.ident.workbench import base_model
 
-    model = CraneModel.from_config(series.config)
+    model = base_model(series, specs)
     if "params" in document and specs:
         values = {name: entry["value"] for name, entry in document["params"].items()}
         model = model.with_effects([_with_fitted(spec, values) for spec in specs])

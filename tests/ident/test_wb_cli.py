@@ -49,6 +49,7 @@ def test_diagnose_names_the_tilt_and_fit_shows_the_ladder(capsys, tilted, tmp_pa
     fit = run_json(capsys, "model", "fit", str(tilted), "--model", "rail_tilt:x",
                    "--plots", str(tmp_path))
     assert fit["params"]["rail_tilt:x.tilt_rad"]["value"] == pytest.approx(0.02, abs=0.001)
+    assert [step["model"] for step in fit["ladder"]] == [[], ["rail_tilt:x"]]
     assert fit["params"]["rail_tilt:x.tilt_rad"]["stderr"] > 0
     assert [step["model"] for step in fit["ladder"]] == [[], ["rail_tilt:x"]]
     for name in ("diagnose_prediction", "diagnose_residuals", "diagnose_candidates",
@@ -112,3 +113,21 @@ def test_excite_writes_a_blind_identification_run(capsys, tmp_path):
     assert "effects" not in sidecar and "tilt" not in json.dumps(sidecar)
     doc = run_json(capsys, "model", "diagnose", str(out))
     assert doc["missing"][:1] == ["rail_tilt:x"]
+
+
+def test_an_effect_of_the_parameter_file_is_refitted_not_doubled(capsys, tmp_path, config):
+    """The sidecar says tilt 0.01 rad, the crane has 0.02: listing rail_tilt refits it."""
+    from antiswing.sim.params import config_from_dict
+
+    hidden = [make_spec(get("rail_tilt"), "x", {"tilt_rad": 0.02})]
+    data = config.to_dict()
+    data["effects"] = {"rail_tilt:x": {"tilt_rad": 0.01}}
+    path = tmp_path / "believed.csv"
+    write_recording(path, synth.generate(config, hidden, seconds=12.0, seed=2),
+                    config_from_dict(data))
+    compare = run_json(capsys, "model", "compare", str(path))
+    assert compare["model"] == ["rail_tilt:x"]          # the file's belief is the model
+    fit = run_json(capsys, "model", "fit", str(path), "--model", "rail_tilt:x")
+    assert fit["model"] == ["rail_tilt:x"]
+    assert fit["params"]["rail_tilt:x.tilt_rad"]["value"] == pytest.approx(0.02, abs=0.001)
+    assert [step["model"] for step in fit["ladder"]] == [[], ["rail_tilt:x"]]
