@@ -265,9 +265,9 @@ def report(args, base: np.ndarray, spin: np.ndarray, r: dict) -> None:
           f"{args.seconds:g} s ({late['count']} ticks measured):")
     print(f"  tick lateness: p99 {late['p99']:.3f} ms, mean {late['mean']:.3f} ms, max "
           f"{late['max']:.2f} ms; ratio of p99 to the asyncio baseline alone "
-          f"{late['p99'] / ms(base, 99):.2f} (target <= 1.2)")
+          f"{late['p99'] / ms(base, 99):.3f} (target <= 1.2)")
     print(f"  asyncio baseline run beside it under the same load: p99 {beside['p99']:.3f} ms, "
-          f"max {beside['max']:.2f} ms; ratio {late['p99'] / beside['p99']:.2f}")
+          f"max {beside['max']:.2f} ms; ratio {late['p99'] / beside['p99']:.3f}")
     print(f"  compute per tick: p99 {loop['compute_ms']['p99']:.3f} ms; overruns "
           f"{loop['overruns']}; missed ticks (started > 10 ms late) {loop['late_ticks']}, "
           f"deadlines skipped {loop['missed_ticks']} (target 0)")
