@@ -164,7 +164,7 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def start_daemon(workdir: Path) -> tuple[subprocess.Popen, str, dict]:
+def start_daemon(workdir: Path, *extra: str) -> tuple[subprocess.Popen, str, dict]:
     import httpx
 
     from antiswing.daemon.server import free_port
@@ -173,7 +173,7 @@ def start_daemon(workdir: Path) -> tuple[subprocess.Popen, str, dict]:
     log = open(workdir / "daemon.log", "w")
     proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(port),
                              "--data-dir", str(workdir / "data"),
-                             "--token-file", str(workdir / "token")],
+                             "--token-file", str(workdir / "token"), *extra],
                             stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
@@ -209,11 +209,12 @@ def _spawn(*args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True)
 
 
-def run_daemon_under_load(seconds: float, clients: int, rest_rate: float) -> dict:
+def run_daemon_under_load(seconds: float, clients: int, rest_rate: float,
+                          realtime: bool = True) -> dict:
     import httpx
 
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url, auth = start_daemon(Path(tmp))
+        proc, url, auth = start_daemon(Path(tmp), *([] if realtime else ["--no-realtime"]))
         try:
             httpx.post(url + "/api/driver/enable", headers=auth).raise_for_status()
             start = time.time() + 3.0             # time for every client to connect
@@ -262,7 +263,8 @@ def report(args, base: np.ndarray, spin: np.ndarray, r: dict) -> None:
     loop, beside = r["loop"], r["baseline_under_load"]
     late = loop["lateness_ms"]
     print(f"daemon under {args.clients} WebSocket clients + {args.rest_rate:g} REST/s for "
-          f"{args.seconds:g} s ({late['count']} ticks measured):")
+          f"{args.seconds:g} s ({late['count']} ticks measured; control thread "
+          f"{'SCHED_FIFO' if loop['realtime'] else 'not real-time'}):")
     print(f"  tick lateness: p99 {late['p99']:.3f} ms, mean {late['mean']:.3f} ms, max "
           f"{late['max']:.2f} ms; ratio of p99 to the asyncio baseline alone "
           f"{late['p99'] / ms(base, 99):.3f} (target <= 1.2)")
@@ -285,6 +287,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="each phase (default 60)")
     parser.add_argument("--clients", type=int, default=20)
     parser.add_argument("--rest-rate", type=float, default=20.0, help="REST requests per second")
+    parser.add_argument("--no-realtime", action="store_true",
+                        help="run the daemon without real-time priority (for comparison)")
     parser.add_argument("--baseline-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--clients-only", nargs=4, metavar=("URL", "N", "START", "END"),
                         help=argparse.SUPPRESS)
@@ -300,7 +304,9 @@ def main() -> None:
     print(f"machine: {machine()}")
     base = asyncio_baseline(args.seconds)
     spin = spin_baseline(args.seconds)
-    report(args, base, spin, run_daemon_under_load(args.seconds, args.clients, args.rest_rate))
+    result = run_daemon_under_load(args.seconds, args.clients, args.rest_rate,
+                                   realtime=not args.no_realtime)
+    report(args, base, spin, result)
 
 
 if __name__ == "__main__":

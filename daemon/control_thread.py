@@ -36,8 +36,9 @@ def _realtime_priority() -> bool:
 
 
 class ControlThread:
-    def __init__(self, service: CraneService, switch_interval_s: float = SWITCH_INTERVAL_S):
-        self.service = service
+    def __init__(self, service: CraneService, switch_interval_s: float = SWITCH_INTERVAL_S,
+                 realtime: bool = True):
+        self.service, self.want_realtime = service, realtime
         self.switch_interval_s = switch_interval_s
         self.error: BaseException | None = None
         self._thread: threading.Thread | None = None
@@ -58,7 +59,7 @@ class ControlThread:
             raise self.error
 
     def _main(self) -> None:
-        self.service.realtime = _realtime_priority()
+        self.service.realtime = self.want_realtime and _realtime_priority()
         try:
             asyncio.run(self.service.run())
         except BaseException as exc:   # reported to start() / stop(); the driver is safe already

@@ -45,9 +45,10 @@ def make_service(config: CraneConfig, data_dir: str | Path, driver: str = "sim",
     return CraneService(driver_obj, config, data_dir)
 
 
-def build(service: CraneService, token: str):
-    """The app whose lifespan runs the control thread: the crane ticks while the server serves."""
-    control = ControlThread(service)
+def build(service: CraneService, token: str, realtime: bool = True):
+    """The app whose lifespan runs the control thread: the crane ticks while the server serves.
+    `realtime`: ask for SCHED_FIFO for the control thread (granted only where permitted)."""
+    control = ControlThread(service, realtime=realtime)
 
     @contextlib.asynccontextmanager
     async def lifespan(app):

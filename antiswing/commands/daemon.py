@@ -34,6 +34,8 @@ def register(subparsers) -> None:
                         help="simulated encoder noise in counts (--driver sim)")
     parser.add_argument("--effects", default="", help="extra plant effects NAME[:AXIS],… "
                         "(--driver sim)")
+    parser.add_argument("--no-realtime", action="store_true",
+                        help="do not ask for real-time priority (SCHED_FIFO) for the control loop")
     parser.add_argument("--log-level", default="warning",
                         choices=("debug", "info", "warning", "error"))
     parser.set_defaults(func=run)
@@ -83,7 +85,7 @@ def run(args) -> int:
     token_file = args.token_file or default_token_file()
     token, created = load_or_create_token(token_file)
     service = make_service(config, args.data_dir or default_data_dir(), args.driver, **options)
-    app, control = build(service, token)
+    app, control = build(service, token, realtime=not args.no_realtime)
     url = f"http://{args.host}:{args.port}"
     print(f"antiswing daemon on {args.driver} crane: {url}  (API docs: {url}/docs)", flush=True)
     print(f"token: {token}  ({'created in' if created else 'from'} {token_file})", flush=True)
@@ -92,7 +94,8 @@ def run(args) -> int:
     # state), then re-raises the signal; these handlers turn that into a normal exit 0.
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _exit_quietly)
-    _favour_this_process()
+    if not args.no_realtime:
+        _favour_this_process()
     uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, ws=WS_IMPL)
     if control.error is not None:
         raise control.error
