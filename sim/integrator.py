@@ -227,6 +227,13 @@ def run(state, p, inputs, k0, k1, dt, n_sub, out):
     h = dt / n_sub
     delay_x = int(round(p[ix.DELAY_X] / h))
     delay_g = int(round(p[ix.DELAY_G] / h))
+    if 0.0 < p[ix.LAG_X] < 0.5 * h or 0.0 < p[ix.LAG_G] < 0.5 * h:
+        # A lag shorter than half a sub-step would make RK4 unstable (h/τ > 2.8) and is
+        # invisible at the 100 Hz sampling anyway: treat it as no lag.
+        p = p.copy()
+        for slot in (ix.LAG_X, ix.LAG_G):
+            if p[slot] < 0.5 * h:
+                p[slot] = 0.0
     A = np.empty((4, 4))
     rhs = np.empty(4)
     work_A = np.empty((4, 4))

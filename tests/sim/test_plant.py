@@ -144,3 +144,12 @@ def test_rail_tilt_a_held_trolley_lets_the_load_hang_plumb():
     states = simulate(p, ix.initial_state(0.9, x=0.3), as_inputs(np.zeros(1500), 0.0))
     assert states[-1, ix.X] == 0.3
     assert states[-1, ix.PHI] == pytest.approx(-tilt, abs=1e-6)
+
+
+def test_a_lag_far_below_one_sub_step_acts_as_no_lag_instead_of_diverging():
+    lagged = CraneModel(CONFIG, (make_spec(get("motor_lag"), "x", {"tau_s": 1e-4}),))
+    inputs = square_inputs(100)
+    state0 = ix.initial_state(0.9, x=0.4)
+    states = simulate(lagged.params(), state0, inputs)
+    plain = simulate(CraneModel(CONFIG).params(), state0, inputs)
+    np.testing.assert_allclose(states[:, :4], plain[:, :4], atol=1e-12)
