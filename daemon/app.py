@@ -13,7 +13,7 @@ import contextlib
 import ipaddress
 import json
 import socket
-from typing import Any
+from typing import Any, Literal
 
 from fastapi import Depends, FastAPI, Header, Request, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
@@ -21,18 +21,20 @@ from fastapi.responses import FileResponse, JSONResponse
 from pydantic import ValidationError
 
 from antiswing import __version__
-from antiswing.daemon import schemas
+from antiswing.daemon import analysis, schemas
 from antiswing.daemon.lease import Auth, Lease
 from antiswing.daemon.safety import StopKind
 from antiswing.daemon.service import CraneService
 from antiswing.daemon.telemetry import encode
 from antiswing.errors import (AuthenticationError, ConfigError, ConflictError, DriverError,
-                              ForbiddenError, InfeasibleError, InputError, SafetyError)
+                              ForbiddenError, IdentificationError, InfeasibleError, InputError,
+                              RecordingError, SafetyError)
 from antiswing.sim.recording import sidecar_path
 
 _STATUS = ((ForbiddenError, 403), (AuthenticationError, 401), (ConflictError, 409),
            (SafetyError, 409), (InfeasibleError, 422), (InputError, 422), (ConfigError, 422),
-           (FileNotFoundError, 404), (DriverError, 503))
+           (IdentificationError, 422), (RecordingError, 422), (FileNotFoundError, 404),
+           (DriverError, 503))
 
 
 def _refusal(status: int, error: str, field: str | None = None, **extra) -> JSONResponse:
@@ -64,6 +66,7 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
     _state_routes(app, service, auth, lease, operator, reader)
     _motion_routes(app, service, operator, reader)
     _recording_routes(app, service, operator, reader)
+    _analysis_routes(app, service, auth, reader)
     _telemetry_route(app, service, auth)
     return app
 
@@ -224,6 +227,36 @@ def _recording_routes(app: FastAPI, service: CraneService, operator, reader) -> 
     async def delete(name: str) -> dict[str, Any]:
         await asyncio.to_thread(service.recorder.delete, name)
         return {"deleted": name}
+
+
+def _analysis_routes(app: FastAPI, service: CraneService, auth: Auth, reader) -> None:
+    """The model workbench on stored recordings. They move nothing, so no lease; but they cost
+    seconds of a worker process, so they need the token."""
+
+    def finished(name: str, authorization: str | None):
+        auth.check(authorization)
+        if name == service.recorder.active:
+            raise ConflictError(f"recording {name!r} is still being written")
+        return service.recorder.path_of(name)
+
+    @app.post("/api/recordings/{name}/model/{action}")
+    async def model(name: str, action: Literal["compare", "diagnose", "fit"],
+                    body: schemas.WorkbenchBody | None = None,
+                    authorization: str | None = Header(None)) -> dict[str, Any]:
+        body = body or schemas.WorkbenchBody()
+        path = finished(name, authorization)
+        return await analysis.workbench(action, path, body.model, body.horizon_s)
+
+    @app.post("/api/recordings/{name}/friction")
+    async def friction(name: str, body: schemas.FrictionBody | None = None,
+                       authorization: str | None = Header(None)) -> dict[str, Any]:
+        body = body or schemas.FrictionBody()
+        path = finished(name, authorization)
+        return await analysis.friction(path, body.axis, body.zero_band)
+
+    @app.get("/api/effects", dependencies=[Depends(reader)])
+    async def effects() -> dict[str, Any]:
+        return await analysis.effects()
 
 
 def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:

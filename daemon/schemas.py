@@ -97,3 +97,18 @@ class RecordBody(Body):
 class LeaseBody(Body):
     client: Annotated[str, Field(min_length=1, max_length=80)]
     ttl_s: bounded(1.0, 3600.0, "seconds without a command before the lease lapses") = 30.0
+
+
+class WorkbenchBody(Body):
+    """A model workbench operation on a recording (docs/workbench.md)."""
+
+    model: Annotated[str, Field(max_length=500, description="effects NAME[:AXIS],…")] = ""
+    horizon_s: bounded(0.0, 600.0, "prediction horizon [s]", exclusive_low=True) = 1.0
+
+
+class FrictionBody(Body):
+    """The paper's least-squares friction estimate (23)-(25) on one drive of a recording."""
+
+    axis: Literal["x", "gamma"] = "x"
+    zero_band: bounded(0.0, 10.0, "velocity band left out [m/s or rad/s]",
+                       exclusive_low=True) | None = None

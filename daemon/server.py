@@ -17,6 +17,7 @@ from pathlib import Path
 
 import uvicorn
 
+from antiswing.daemon import analysis
 from antiswing.daemon.app import create_app
 from antiswing.daemon.control_thread import ControlThread
 from antiswing.daemon.service import CraneService
@@ -65,6 +66,7 @@ def build(service: CraneService, token: str, realtime: bool = True):
             yield
         finally:
             control.stop()
+            analysis.shutdown()
 
     return create_app(service, token, lifespan=lifespan), control
 
