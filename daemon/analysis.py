@@ -38,7 +38,8 @@ def _workbench(action: str, path: str, model: str, horizon_s: float) -> dict:
     return json_safe(on_recording(action, path, model, horizon_s))
 
 
-def _friction(path: str, axis: str, zero_band: float | None) -> dict:
+def friction_job(path: str, axis: str, zero_band: float | None = None) -> dict:
+    """The friction estimate of one drive (runs in the worker)."""
     from antiswing.ident import friction_ls, series
     return json_safe(friction_ls.identify(series.load(path), axis, zero_band))
 
@@ -46,6 +47,11 @@ def _friction(path: str, axis: str, zero_band: float | None) -> dict:
 def _effects() -> dict:
     from antiswing.ident.workbench import effects_document
     return json_safe(effects_document())
+
+
+def submit(fn, *args) -> concurrent.futures.Future:
+    """Run fn(*args) in the worker; for callers outside an event loop."""
+    return _executor().submit(fn, *args)
 
 
 async def _run(fn, *args) -> dict:
@@ -63,7 +69,7 @@ async def workbench(action: str, path: Path, model: str, horizon_s: float) -> di
 
 async def friction(path: Path, axis: str, zero_band: float | None) -> dict:
     """`identify friction` on a recording: the paper's least-squares estimate (23)-(25)."""
-    return await _run(_friction, str(path), axis, zero_band)
+    return await _run(friction_job, str(path), axis, zero_band)
 
 
 async def effects() -> dict:

@@ -84,15 +84,16 @@ class RunBook:
 
     def _fit(self, run: Run) -> None:
         """The paper's least-squares friction estimate (ident/friction_ls.py) of each excited
-        axis, once the recording is on disk."""
-        from antiswing.ident import friction_ls, series
+        axis, once the recording is on disk, in the analysis worker process (off the GIL)."""
+        from antiswing.daemon import analysis
 
         self.recorder.wait()
         try:
-            data = series.load(self.recorder.path_of(run.recording))
-            run.result = json_safe({axis: friction_ls.identify(data, axis)
-                                          for axis in run.request.get("axes") or ("x",)})
-        except (AntiswingError, OSError, ValueError) as exc:
+            path = str(self.recorder.path_of(run.recording))
+            jobs = {axis: analysis.submit(analysis.friction_job, path, axis)
+                    for axis in run.request.get("axes") or ("x",)}
+            run.result = {axis: job.result() for axis, job in jobs.items()}
+        except (AntiswingError, OSError, ValueError, RuntimeError) as exc:   # or a broken worker
             run.result = {"error": str(exc)}
             log.warning("friction fit of run %d failed: %s", run.id, exc)
 

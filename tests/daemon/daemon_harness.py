@@ -8,6 +8,7 @@ import json
 
 import httpx
 
+from antiswing.daemon import analysis
 from antiswing.daemon.app import create_app
 from antiswing.daemon.loop import FastClock
 from antiswing.daemon.service import CraneService
@@ -37,6 +38,7 @@ async def running(service):
         service.stop()
         await task
         service.recorder.wait()
+        analysis.shutdown()
 
 
 @contextlib.asynccontextmanager
