@@ -52,8 +52,8 @@ class Run:
 
 
 class RunBook:
-    def __init__(self, recorder: Recorder, keep: int = 20) -> None:
-        self.recorder = recorder
+    def __init__(self, recorder: Recorder, keep: int = 20, on_end=None) -> None:
+        self.recorder, self.on_end = recorder, on_end
         self.active: Run | None = None
         self.history: collections.deque[Run] = collections.deque(maxlen=keep)
 
@@ -70,6 +70,7 @@ class RunBook:
             return
         self.recorder.stop()
         run.status, run.ended = "done", time.time()
+        self._ended(run)
         if run.kind == "identification":
             threading.Thread(target=self._fit, args=(run,), daemon=True,
                              name=f"fit-{run.id}").start()
@@ -81,6 +82,11 @@ class RunBook:
         self.recorder.stop(error=reason)
         run.status, run.reason, run.ended = "aborted", reason, time.time()
         log.warning("%s run %d aborted: %s", run.kind, run.id, reason)
+        self._ended(run)
+
+    def _ended(self, run: Run) -> None:
+        if self.on_end is not None:
+            self.on_end(run)
 
     def _fit(self, run: Run) -> None:
         """The paper's least-squares friction estimate (ident/friction_ls.py) of each excited

@@ -45,7 +45,8 @@ class CraneService:
         self.safety = Safety(config.limits)
         self.recorder = Recorder(data_dir)
         self.telemetry = TelemetryHub(rate_hz=1.0 / period_s)
-        self.runs = RunBook(self.recorder)
+        self.runs = RunBook(self.recorder, on_end=self._run_ended)
+        self._selected = None   # the operator's controller, set aside during identification
         self.loop = ControlLoop(self._tick, clock, period_s, on_error=self._on_tick_error)
         self.controller_name, self.controller_params = controller, dict(controller_params or {})
         self.controller = self.build_controller(controller, self.controller_params)
@@ -261,9 +262,25 @@ class CraneService:
         return self._start_run(motion, req, sample)
 
     def cmd_identify(self, req: dict) -> dict:
+        """The paper's identification runs are PD-stabilised (section 3): the operator's
+        controller is set aside for the run and comes back when it ends."""
         sample = self._require_motion_allowed("start an identification run")
         motion = planning.plan_identification(req, sample.x, sample.gamma, self.safety)
-        return self._start_run(motion, req, sample)
+        selected = (self.controller, self.controller_name, self.controller_params)
+        self.controller, self.controller_name, self.controller_params = \
+            make_controller("pd", self.config), "pd", {}
+        self._selected = selected
+        try:
+            return self._start_run(motion, req, sample)
+        except Exception:
+            self._run_ended(None)
+            raise
+
+    def _run_ended(self, run) -> None:
+        if self._selected is not None:
+            self.controller, self.controller_name, self.controller_params = self._selected
+            self._selected = None
+            self.controller.reset()
 
     def _start_run(self, motion, req: dict, sample: Sample) -> dict:
         meta = {"kind": motion.kind, "request": req, "driver": self.driver.name,

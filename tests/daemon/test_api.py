@@ -342,3 +342,22 @@ def test_anti_swing_controller_selected_over_rest_damps_the_residual_swing(tmp_p
     pd_swing, delay_swing = run(scenario())
     assert pd_swing > 0.01
     assert delay_swing < 0.5 * pd_swing
+
+
+def test_identification_runs_under_pd_and_restores_the_chosen_controller(tmp_path):
+    service = make_service(tmp_path, start={"x": 0.6})
+
+    async def scenario():
+        async with api(service) as client:
+            await enable(client)
+            await client.put("/api/controller", headers=AUTH,
+                             json={"name": "swing_pd", "params": {}})
+            await client.post("/api/identify", headers=AUTH, json={"duration_s": 2.0})
+            during = (await client.get("/api/controller")).json()["name"]
+            await until(lambda: service.runs.active is None, service)
+            after = (await client.get("/api/controller")).json()["name"]
+            return during, after, service.runs.history[-1].recording
+
+    during, after, name = run(scenario())
+    assert (during, after) == ("pd", "swing_pd")
+    assert read_recording(tmp_path / f"{name}.csv").meta["controller"]["name"] == "pd"
