@@ -22,7 +22,7 @@ from antiswing.daemon.app import create_app
 from antiswing.daemon.control_thread import ControlThread
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.base import driver_class
-from antiswing.errors import DriverError
+from antiswing.errors import AntiswingError, DriverError
 from antiswing.sim.params import CraneConfig
 
 # uvicorn's sans-I/O WebSocket protocol on the `websockets` library (the legacy one is deprecated).
@@ -46,9 +46,12 @@ def make_service(config: CraneConfig, data_dir: str | Path, driver: str = "sim",
     return CraneService(driver_obj, config, data_dir)
 
 
-def build(service: CraneService, token: str, realtime: bool = True):
+def build(service: CraneService, token: str, realtime: bool = True, on_start_failure=None):
     """The app whose lifespan runs the control thread: the crane ticks while the server serves.
-    `realtime`: ask for SCHED_FIFO for the control thread (granted only where permitted)."""
+    `realtime`: ask for SCHED_FIFO for the control thread (granted only where permitted).
+    `on_start_failure`: called instead of raising when the control loop cannot start (e.g. no
+    board on the serial line), so a command line can shut the server down and report one line;
+    the reason is left in `control.error`."""
     control = ControlThread(service, realtime=realtime)
 
     @contextlib.asynccontextmanager
@@ -61,7 +64,13 @@ def build(service: CraneService, token: str, realtime: bool = True):
         gc.collect()
         gc.freeze()
         service.telemetry.bind(asyncio.get_running_loop())
-        control.start()
+        try:
+            control.start()
+        except AntiswingError as exc:
+            if on_start_failure is None:
+                raise
+            control.error = exc
+            on_start_failure()
         try:
             yield
         finally:

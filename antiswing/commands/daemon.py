@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -9,6 +10,7 @@ import sys
 
 from antiswing.cli import UsageError
 from antiswing.drivers.base import names as driver_names
+from antiswing.errors import DriverError
 from antiswing.sim.effects import parse_effects
 from antiswing.sim.params import default_config, load_config
 
@@ -66,8 +68,25 @@ def _favour_this_process() -> None:
         pass
 
 
-def _exit_quietly(signum, frame) -> None:
-    raise SystemExit(0)
+def _quiet_server_class():
+    import uvicorn
+
+    class QuietServer(uvicorn.Server):
+        """uvicorn shuts down gracefully on SIGINT/SIGTERM (the lifespan puts the crane in safe
+        state) and then re-raises the signal to die by it; the daemon instead returns and exits 0,
+        without a traceback from a half-torn-down event loop."""
+
+        @contextlib.contextmanager
+        def capture_signals(self):
+            previous = {sig: signal.signal(sig, self.handle_exit)
+                        for sig in (signal.SIGINT, signal.SIGTERM)}
+            try:
+                yield
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+
+    return QuietServer
 
 
 def run(args) -> int:
@@ -85,18 +104,24 @@ def run(args) -> int:
     token_file = args.token_file or default_token_file()
     token, created = load_or_create_token(token_file)
     service = make_service(config, args.data_dir or default_data_dir(), args.driver, **options)
-    app, control = build(service, token, realtime=not args.no_realtime)
+    server = None
+
+    def stop_serving() -> None:
+        server.should_exit = True
+
+    app, control = build(service, token, realtime=not args.no_realtime,
+                         on_start_failure=stop_serving)
+    server = _quiet_server_class()(uvicorn.Config(app, host=args.host, port=args.port,
+                                                  log_level=args.log_level, ws=WS_IMPL))
     url = f"http://{args.host}:{args.port}"
     print(f"antiswing daemon on {args.driver} crane: {url}  (API docs: {url}/docs)", flush=True)
     print(f"token: {token}  ({'created in' if created else 'from'} {token_file})", flush=True)
     print(f"recordings: {service.recorder.data_dir}", file=sys.stderr, flush=True)
-    # uvicorn shuts down gracefully on SIGINT/SIGTERM (the lifespan puts the crane in safe
-    # state), then re-raises the signal; these handlers turn that into a normal exit 0.
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _exit_quietly)
     if not args.no_realtime:
         _favour_this_process()
-    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, ws=WS_IMPL)
+    server.run()
     if control.error is not None:
         raise control.error
+    if not server.started:
+        raise DriverError(f"the daemon could not serve on {url} (see the log above)")
     return 0

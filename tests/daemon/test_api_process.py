@@ -105,3 +105,19 @@ def test_bad_command_lines_fail_before_anything_starts(tmp_path, capsys, argv, s
     argv = argv + ["--token-file", str(tmp_path / "token"), "--data-dir", str(tmp_path / "d")]
     assert main(argv) == status
     assert words in capsys.readouterr().err
+
+
+def test_a_missing_serial_board_is_one_line_and_exit_1(tmp_path):
+    """The control loop cannot start without its board: the daemon stops serving and says why
+    in one line (no uvicorn traceback, no exit 3)."""
+    from antiswing.daemon.server import free_port
+
+    result = subprocess.run(
+        [sys.executable, "-m", "antiswing.cli", "daemon", "--driver", "serial",
+         "--device", str(tmp_path / "no-such-tty"), "--port", str(free_port()),
+         "--token-file", str(tmp_path / "token"), "--data-dir", str(tmp_path / "d")],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if "error" in line.lower()]
+    assert len(errors) == 1 and "no-such-tty" in errors[0]
