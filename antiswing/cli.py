@@ -33,7 +33,11 @@ class UsageError(AntiswingError):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="antiswing", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="antiswing",
+        description="Anti-swing control of laboratory tower cranes (after Omar & Nayfeh 2005): "
+                    "the simulated crane, the control daemon and console, the paper's results "
+                    "and the model workbench.")
     parser.add_argument("--version", action="version", version=f"antiswing {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
