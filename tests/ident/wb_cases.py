@@ -57,6 +57,10 @@ CASES = [
     Case("motor_lag", "gamma", {"tau_s": 0.04}, {"tau_s": 0.004}),
     Case("voltage_saturation", "x", {"level_v": 2.0}, {"level_v": 0.05}),
     Case("voltage_saturation", "gamma", {"level_v": 3.0}, {"level_v": 0.05}),
+    # a homing 3 cm off: x enters the dynamics only through the jib's inertia M x² and the
+    # centrifugal x γ̇², so only an offset of that size clears the bar; the slew offset is
+    # invisible (the dynamics do not depend on γ) and is not a case
+    Case("sensor_offset", "x", {"offset": 0.03}, {"offset": 0.01}),
     Case("sensor_offset", "phi", {"offset": 0.008}, {"offset": 0.001}),
     Case("sensor_offset", "theta", {"offset": -0.008}, {"offset": 0.001}),
     Case("cable_length", None, {"delta_m": 0.05}, {"delta_m": 0.005}),
