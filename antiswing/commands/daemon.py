@@ -86,6 +86,11 @@ def _quiet_server_class():
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
 
+        def handle_exit(self, sig, frame) -> None:
+            # Never force: uvicorn's second Ctrl-C would skip the lifespan's shutdown, which is
+            # where the crane is put in safe state and the recording closed.
+            self.should_exit = True
+
     return QuietServer
 
 

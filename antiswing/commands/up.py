@@ -101,9 +101,13 @@ def run(args) -> int:
     check_port(args.api_port, "--api-port")
     api_url = f"http://127.0.0.1:{args.api_port}"
     stopping = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    # Both signals just ask the serve loop to end (also when SIGINT came in ignored, as it does
+    # for a background job of a non-interactive shell); `_stop` then stops the daemon once.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stopping.set())
+    # Its own session: a Ctrl-C at the terminal reaches `up` alone, which stops the daemon once.
     daemon = subprocess.Popen(_daemon_argv(args), stdout=subprocess.PIPE, text=True,
-                              preexec_fn=_die_with_parent)
+                              preexec_fn=_die_with_parent, start_new_session=True)
     try:
         lines: queue.Queue = queue.Queue()
         threading.Thread(target=_forward, args=(daemon.stdout, lines), daemon=True).start()
@@ -116,11 +120,8 @@ def run(args) -> int:
         finally:
             probe.close()
         print(f"antiswing up: daemon {api_url}", flush=True)
-        try:
-            serve(api_url, args.host, args.port, token,
-                  should_stop=lambda: stopping.is_set() or daemon.poll() is not None)
-        except KeyboardInterrupt:
-            stopping.set()
+        serve(api_url, args.host, args.port, token,
+              should_stop=lambda: stopping.is_set() or daemon.poll() is not None)
         if daemon.poll() is not None and not stopping.is_set():
             raise DriverError(f"the daemon exited (status {daemon.returncode}); see above")
         return 0

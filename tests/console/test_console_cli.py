@@ -63,13 +63,17 @@ def _read_until(proc: subprocess.Popen, prefix: str, timeout_s: float = 60.0) ->
     raise AssertionError(f"no {prefix!r} line; got {lines}")
 
 
-def _start_up(tmp_path) -> tuple[subprocess.Popen, int, int]:
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _start_up(tmp_path, preexec_fn=None) -> tuple[subprocess.Popen, int, int]:
     api_port, console_port = free_port(), free_port()
     proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "up", "--api-port",
                              str(api_port), "--port", str(console_port),
                              "--log-level", "error"],    # a quiet daemon cannot fill the pipe
                             env=isolated_env(tmp_path), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=preexec_fn)
     return proc, api_port, console_port
 
 
@@ -86,9 +90,13 @@ def _gone(url: str, timeout_s: float = 15.0) -> bool:
 
 @pytest.mark.integration
 @pytest.mark.slow
-@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL],
+                         ids=["SIGTERM", "SIGINT", "SIGKILL"])
 def test_up_serves_daemon_and_console_and_the_daemon_never_outlives_it(tmp_path, how):
-    proc, api_port, console_port = _start_up(tmp_path)
+    # SIGINT arrives as for a background job of a non-interactive shell: ignored at start-up,
+    # which Python then keeps unless the program installs its own handler (as `up` must)
+    proc, api_port, console_port = _start_up(
+        tmp_path, _ignore_sigint if how == signal.SIGINT else None)
     try:
         lines = "".join(_read_until(proc, "antiswing console:"))
         api, console = f"http://127.0.0.1:{api_port}", f"http://127.0.0.1:{console_port}"
@@ -96,8 +104,10 @@ def test_up_serves_daemon_and_console_and_the_daemon_never_outlives_it(tmp_path,
         assert httpx.get(f"{api}/api/status", timeout=3).json()["driver"]["name"] == "sim"
         assert "<html" in httpx.get(console, timeout=3).text.lower()
         proc.send_signal(how)
-        assert proc.wait(20) == (0 if how == signal.SIGTERM else -signal.SIGKILL)
+        assert proc.wait(20) == (-signal.SIGKILL if how == signal.SIGKILL else 0)
         assert _gone(f"{api}/api/status")    # even a killed `up` takes its daemon along
+        if how != signal.SIGKILL:
+            assert "Traceback" not in proc.stderr.read()  # a clean, safe shutdown
     finally:
         stop_process(proc)
 
