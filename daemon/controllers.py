@@ -309,8 +309,6 @@ LAW_PARAMS = {
     "swing_pd": {"kp_swing": None, "kd_swing": None},
     "fuzzy": {"rules": None, "a": 1 / 3, "b": 2 / 3, "k_phi": None, "k_phid": None, "k_v": None},
 }
-# Deliberately not called CONTROLLERS yet: daemon/service.py switches from its built-in PD to this
-# library when that name exists, and its tests still expect the built-in PD's SI gains.
 CONTROLLER_NAMES = tuple(LAW_PARAMS)
 _POSITIVE = {"kp", "kd", "rate_filter_s", "x_floor_m", "comp_zero_band", "comp_slope", "tau_del"}
 

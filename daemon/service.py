@@ -21,6 +21,11 @@ from typing import Any, Callable
 from antiswing import __version__
 from antiswing.daemon import planning
 from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
+
+# The daemon holds, decelerates and jogs through the controller's position feedback: the
+# feed-forward law `none` has none (under friction compensation a "held" jib kept slewing), so
+# it exists for offline simulation only.
+DAEMON_CONTROLLERS = tuple(name for name in CONTROLLER_NAMES if name != "none")
 from antiswing.daemon.loop import PERIOD_S, ControlLoop
 from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
 from antiswing.daemon.recorder import Recorder
@@ -309,9 +314,13 @@ class CraneService:
                          config: CraneConfig | None = None):
         """A new controller object; call it off the control loop (designing a delay or fuzzy
         law takes about a second the first time)."""
-        if name not in CONTROLLER_NAMES:
+        if name == "none":
+            raise InputError("name: controller 'none' is feed-forward only: the daemon needs "
+                             "position feedback to hold and stop the crane (choose one of "
+                             f"{', '.join(DAEMON_CONTROLLERS)})")
+        if name not in DAEMON_CONTROLLERS:
             raise InputError(f"name: unknown controller {name!r} (available: "
-                             f"{', '.join(CONTROLLER_NAMES)})")
+                             f"{', '.join(DAEMON_CONTROLLERS)})")
         return make_controller(name, config or self.config, **params)
 
     def cmd_controller(self, name: str, params: dict[str, Any], controller) -> dict:
@@ -348,7 +357,7 @@ class CraneService:
 
     def describe_controller(self) -> dict:
         return {"name": self.controller_name, "params": self.controller_params,
-                "available": list(CONTROLLER_NAMES)}
+                "available": list(DAEMON_CONTROLLERS)}
 
     def status(self) -> dict:
         """Everything a client may want to show; non-finite numbers become null (JSON)."""

@@ -103,6 +103,9 @@ def test_bad_maneuver_is_refused_with_422_naming_the_field(tmp_path, body, field
 
 @pytest.mark.parametrize("path, body, field", [
     ("/api/controller", {"name": "bang"}, "name"),
+    # feed-forward only: nothing would hold or stop the crane (with friction compensation a
+    # "held" jib kept slewing)
+    ("/api/controller", {"name": "none", "params": {"friction_compensation": True}}, "name"),
     ("/api/controller", {"name": "pd", "params": {"kp_x": float("nan")}}, "params.kp_x"),
     ("/api/controller", {"name": "pd", "params": {"kp_z": 1.0}}, "kp_z"),
     ("/api/crane", {"cable_length_m": -1.0}, "cable_length_m"),
