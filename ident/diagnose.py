@@ -30,7 +30,7 @@ from scipy.stats import f as f_dist
 from antiswing.ident import evidence
 from antiswing.ident.fitting import fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
-from antiswing.ident.predict import Windows, fit_percent
+from antiswing.ident.predict import channel_dict, Windows, fit_percent
 from antiswing.ident.series import Series
 from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
@@ -214,7 +214,7 @@ def candidate_document(item: Scored, series: Series, wins: Windows,
     values = Free((item.spec,)).with_theta(item.theta)[0].values
     doc = {"effect": item.spec.effect.name, "axis": item.spec.axis,
            "error_reduction": float(item.reduction),
-           "fit_percent_after": dict(zip(("x", "gamma", "phi", "theta"), map(float, after))),
+           "fit_percent_after": channel_dict(after),
            "significant": item.significant, "t_statistic": _finite(item.t_stat),
            "p_value": _finite(item.p_value),
            "fold_reductions": [float(r) for r in item.fold_reductions],

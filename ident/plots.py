@@ -75,7 +75,8 @@ def ladder_figure(ladder: list[dict], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     steps = ["base"] + [f"+{step['model'][-1]}" for step in ladder[1:]]
     for name in CHANNELS:
-        ax.plot(steps, [step["fit_percent"][name] for step in ladder], "o-", label=name)
+        values = [step["fit_percent"][name] for step in ladder]
+        ax.plot(steps, [np.nan if v is None else v for v in values], "o-", label=name)
     ax.set_ylabel("fit percent, held-out [%]")
     ax.set_title("error ladder")
     ax.legend()

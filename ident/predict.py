@@ -193,10 +193,14 @@ def free_run(series: Series, model: CraneModel) -> np.ndarray:
 
 
 def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> np.ndarray:
-    """Per channel 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) over the rows given (CONTRACTS §3)."""
+    """Per channel 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) over the rows given (CONTRACTS §3); NaN for a
+    channel that never changed, where the fit is undefined (not a perfect 100 %)."""
     spread = np.linalg.norm(y - y.mean(axis=0), axis=0)
-    return 100.0 * (1.0 - np.linalg.norm(y - y_hat, axis=0) / np.maximum(spread, 1e-300))
+    error = np.linalg.norm(y - y_hat, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(spread > 0, 100.0 * (1.0 - error / spread), np.nan)
 
 
-def channel_dict(values) -> dict[str, float]:
-    return {c: float(v) for c, v in zip(CHANNELS, values)}
+def channel_dict(values) -> dict[str, float | None]:
+    """Channel name -> value; an undefined (NaN) value is None, JSON's null."""
+    return {c: (float(v) if np.isfinite(v) else None) for c, v in zip(CHANNELS, values)}

@@ -21,6 +21,8 @@ BUMP_BINS = 16
 def _bump(series: Series, base: CraneModel, axis: str, residual: np.ndarray) -> dict:
     c = 0 if axis == "x" else 1
     moving = np.abs(series.yd[:, c]) > STANDSTILL
+    if moving.sum() < 2 * BUMP_BINS:
+        return {}  # the drive hardly moved: no friction curve to read, keep the plain start
     # friction opposes motion: the residual force times −sign(v) is the missing friction
     missing = -residual[moving, c] * np.sign(series.yd[moving, c])
     curve = binned(series.y[moving, c], missing, BUMP_BINS)

@@ -18,6 +18,7 @@ from antiswing.ident.series import Series, load
 from antiswing.ident.starts import physical_starts
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec, parse_effects, registry
+from antiswing.sim.sensors import encoder_resolutions
 
 Progress = Callable[[str], None] | None
 
@@ -203,10 +204,24 @@ def on_recording(action: str, path, model: str = "", horizon_s: float = DEFAULT_
         raise InputError(f"horizon_s must be a positive number of seconds, got {horizon_s!r}")
     specs = model_specs(model)
     series = load(path, config)
+    _require_motion(series)
     if 2 * horizon_s > series.duration:
         raise InputError(f"horizon_s = {horizon_s:g} s leaves fewer than two windows in "
                          f"{series.duration:.1f} s of recording")
     return OPERATIONS[action](series, specs, float(horizon_s), progress)
+
+
+MOTION_COUNTS = 20  # encoder counts: less than this on every channel is a crane at rest
+
+
+def _require_motion(series) -> None:
+    """Refuse a recording in which nothing moved: no physics can be compared or fitted."""
+    resolution = np.array([encoder_resolutions()[c] for c in ("x", "gamma", "phi", "theta")])
+    travel = np.ptp(series.y, axis=0)
+    if np.all(travel < MOTION_COUNTS * resolution):
+        raise IdentificationError(
+            "nothing moves in this recording (every channel varies by fewer than "
+            f"{MOTION_COUNTS} encoder counts): there is no motion to compare the model with")
 
 
 def effects_document() -> dict:

@@ -104,7 +104,8 @@ def _with_fitted(spec, values: dict):
 
 
 def _fits(fit_percent: dict) -> str:
-    return "  ".join(f"{c} {v:6.2f} %" for c, v in fit_percent.items())
+    return "  ".join(f"{c} {v:6.2f} %" if v is not None else f"{c}    n/a  "
+                     for c, v in fit_percent.items())
 
 
 def _summary(action: str, doc: dict) -> str:

@@ -131,3 +131,30 @@ def test_an_effect_of_the_parameter_file_is_refitted_not_doubled(capsys, tmp_pat
     assert fit["model"] == ["rail_tilt:x"]
     assert fit["params"]["rail_tilt:x.tilt_rad"]["value"] == pytest.approx(0.02, abs=0.001)
     assert [step["model"] for step in fit["ladder"]] == [[], ["rail_tilt:x"]]
+
+
+def _still_recording(path, config, moving_channel=None):
+    t = np.arange(0.0, 10.0, 0.01)
+    cols = {name: np.zeros_like(t) for name in ("x", "gamma", "phi", "theta", "u_x", "u_gamma")}
+    cols["t"], cols["x"] = t, np.full_like(t, 0.5)
+    if moving_channel:
+        cols[moving_channel] = 0.2 * np.sin(t)
+    write_recording(path, cols, config)
+    return path
+
+
+@pytest.mark.parametrize("action", ["compare", "diagnose"])
+def test_a_recording_where_nothing_moves_is_refused_in_one_line(capsys, tmp_path, config,
+                                                                action):
+    path = _still_recording(tmp_path / "still.csv", config)
+    assert main(["model", action, str(path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing moves" in err[0]
+
+
+def test_a_channel_that_never_changed_has_no_fit_percent(capsys, tmp_path, config):
+    """Fit percent is undefined for a constant channel: null, not a perfect 100 %."""
+    path = _still_recording(tmp_path / "slew.csv", config, moving_channel="gamma")
+    doc = run_json(capsys, "model", "compare", str(path))
+    assert doc["fit_percent"]["x"] is None and doc["fit_percent"]["phi"] is None
+    assert doc["fit_percent"]["gamma"] is not None
