@@ -12,12 +12,11 @@ import json
 import sys
 
 from antiswing import __version__
-from antiswing.errors import AntiswingError
+from antiswing.errors import AntiswingError, InputError
 
 # Subcommand modules, each with `register(subparsers)`; the parser it adds sets `func`.
 COMMANDS = (
     "antiswing.commands.simulate",
-    "antiswing.commands.demo",
     "antiswing.commands.daemon",
     "antiswing.commands.console",
     "antiswing.commands.up",
@@ -59,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except UsageError as exc:
+    except (UsageError, InputError) as exc:  # a bad argument, as CONTRACTS §3 counts it
         if args.debug:
             raise
         print(f"antiswing {args.command}: {exc}", file=sys.stderr)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from antiswing.errors import InputError
+from antiswing.errors import RecordingError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.plant import CONTROL_DT, simulate
@@ -35,7 +35,7 @@ def replay(model: CraneModel, t: np.ndarray, u_x: np.ndarray, u_gamma: np.ndarra
     to t[-1], starting at rest at x0, gamma0; returns (grid times (N,), the commands held on the
     grid (N, 2), states (N, N_STATE)); the last row repeats the last command."""
     if len(t) < 2:
-        raise InputError("inputs need at least two rows")
+        raise RecordingError("inputs need at least two rows")
     steps = int(np.floor((t[-1] - t[0]) / dt + 1e-9))
     grid = t[0] + dt * np.arange(steps + 1)
     u_grid_x = zero_order_hold(t, u_x, grid[:-1])
@@ -44,7 +44,7 @@ def replay(model: CraneModel, t: np.ndarray, u_x: np.ndarray, u_gamma: np.ndarra
     L_ddot = np.zeros(steps)
     if cable_length is not None:
         if np.any(~np.isfinite(cable_length)) or np.any(cable_length <= 0):
-            raise InputError("column L must hold positive cable lengths")
+            raise RecordingError("column L must hold positive cable lengths")
         profile = np.interp(grid, t, cable_length)
         nominal_offset = state0[ix.L] - model.config.crane.cable_length_m  # cable_length effect
         state0[ix.L], state0[ix.LD], L_ddot = hoist_accelerations(profile, dt)

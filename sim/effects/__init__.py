@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 
-from antiswing.errors import ConfigError
+from antiswing.errors import ConfigError, InputError
 from antiswing.sim.effects.base import CHANNELS, Effect, EffectSpec, Param, make_spec
 
 # Module names are the effect names; add a module here to add an effect.
@@ -34,7 +34,15 @@ def get(name: str) -> Effect:
 
 
 def parse_effects(text: str | None, use: str = "typical") -> list[EffectSpec]:
-    """Parse `NAME[:AXIS],…`; an effect named without an axis acts on all its axes."""
+    """Parse `NAME[:AXIS],…` (an effect named without an axis acts on all its axes); a bad list
+    is a bad argument (InputError: a usage error on the command line, 422 over REST)."""
+    try:
+        return _parse_effects(text, use)
+    except ConfigError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _parse_effects(text: str | None, use: str) -> list[EffectSpec]:
     specs: list[EffectSpec] = []
     for item in (text or "").split(","):
         item = item.strip()

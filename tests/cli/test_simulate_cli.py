@@ -82,7 +82,7 @@ def test_bad_inputs_exit_1_with_one_line_naming_the_problem(tmp_path, config_fil
 def test_unknown_effect_and_missing_config_are_refused(tmp_path, config_file):
     inputs = write_inputs(tmp_path / "u.csv", [(0.0, 1.0, 0.0, 0, 0), (0.01, 1.0, 0, 0, 0)])
     args = ["simulate", "--inputs", str(inputs), "--out", str(tmp_path / "r.csv")]
-    assert main(args + ["--config", str(config_file), "--effects", "gremlins"]) == 1
+    assert main(args + ["--config", str(config_file), "--effects", "gremlins"]) == 2
     assert main(args) == 2  # no --config and no sidecar beside the inputs
 
 

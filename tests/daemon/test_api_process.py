@@ -96,7 +96,7 @@ def test_sigterm_stops_safely_and_closes_the_recording(daemon):
     (["daemon", "--device", "/dev/ttyUSB0"], 2, "--device is for --driver serial"),
     (["daemon", "--port", "70000"], 2, "--port"),
     (["daemon", "--sensors", "ideal", "--noise-counts", "2"], 2, "realistic"),
-    (["daemon", "--effects", "nope"], 1, "unknown effect 'nope'"),
+    (["daemon", "--effects", "nope"], 2, "unknown effect 'nope'"),
     (["daemon", "--config", "/nonexistent/crane.json"], 1, "/nonexistent/crane.json"),
 ])
 def test_bad_command_lines_fail_before_anything_starts(tmp_path, capsys, argv, status, words):

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from antiswing.errors import ConfigError, SimulationError
+from antiswing.errors import ConfigError, InputError, SimulationError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import get, make_spec, parse_effects, registry
@@ -104,7 +104,7 @@ def test_every_effect_changes_a_closed_plant_or_its_measurement(name):
     ("stiction:x,stiction", "effect listed twice: stiction:x"),
 ])
 def test_bad_effect_lists_are_refused(text, words):
-    with pytest.raises(ConfigError, match=words):
+    with pytest.raises(InputError, match=words):
         parse_effects(text)
 
 
