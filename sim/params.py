@@ -243,6 +243,17 @@ def _effects_section(data: Any) -> dict[str, dict[str, float]]:
     return out
 
 
+def _check_breakaway(where: str, fr: AxisFriction) -> None:
+    """A drive at rest holds at least as hard as it slides: breakaway ≥ Coulomb, per direction."""
+    for direction, breakaway, coulomb in (("pos", fr.s_pos, fr.c_pos), ("neg", fr.s_neg, fr.c_neg)):
+        if breakaway < coulomb:
+            key = f"stiction_{direction}_v" if not math.isnan(
+                getattr(fr, f"stiction_{direction}_v")) else "stiction_v"
+            raise ConfigError(f"{where}.{key} = {breakaway} V is below the Coulomb level "
+                              f"{coulomb} V of that direction (breakaway cannot be weaker than "
+                              "sliding friction)")
+
+
 def config_from_dict(data: Any) -> CraneConfig:
     """Validate a parsed parameter file and build the config; raises ConfigError naming the field."""
     if not isinstance(data, dict):
@@ -265,6 +276,7 @@ def config_from_dict(data: Any) -> CraneConfig:
         if axis not in friction:
             raise ConfigError(f"missing required section friction.{axis}")
         axes[axis] = AxisFriction(**_section(f"friction.{axis}", friction[axis], FRICTION_FIELDS))
+        _check_breakaway(f"friction.{axis}", axes[axis])
     limits = Limits(**_section("limits", data.get("limits", {}), LIMIT_FIELDS))
     if limits.x_min_m >= limits.x_max_m:
         raise ConfigError(f"limits.x_min_m ({limits.x_min_m}) must be below limits.x_max_m")

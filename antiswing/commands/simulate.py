@@ -10,13 +10,13 @@ import numpy as np
 
 from antiswing import __version__
 from antiswing.cli import UsageError
+from antiswing.daemon.controllers import CONTROLLER_NAMES
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import parse_effects
-from antiswing.sim.params import load_config
+from antiswing.sim.params import config_from_dict, load_config
 
 MANEUVERS = ("translate", "rotate", "combined")
-CONTROLLERS = ("none", "pd", "delay", "delay2", "fuzzy", "swing_pd")
 
 
 def register(subparsers) -> None:
@@ -29,13 +29,13 @@ def register(subparsers) -> None:
     source.add_argument("--inputs", type=Path, metavar="U.csv",
                         help="commands to replay (columns t,u_x,u_gamma; optional x,gamma,L)")
     source.add_argument("--maneuver", choices=MANEUVERS, help="closed-loop maneuver of the paper")
-    parser.add_argument("--controller", choices=CONTROLLERS, default=None,
+    parser.add_argument("--controller", choices=CONTROLLER_NAMES, default=None,
                         help="anti-swing controller for --maneuver (default fuzzy)")
     parser.add_argument("--friction-compensation", action="store_true",
                         help="cancel the configured friction (eqs. 21-22) during --maneuver")
     parser.add_argument("--config", type=Path, default=None, metavar="P.json",
-                        help="crane parameter file (CONTRACTS §1); defaults to the sidecar of "
-                             "--inputs where there is one")
+                        help="crane parameter file (CONTRACTS §1); required with --maneuver, "
+                             "defaults to the sidecar of --inputs where there is one")
     parser.add_argument("--out", type=Path, required=True, metavar="REC.csv",
                         help="recording to write (its sidecar goes beside it)")
     parser.add_argument("--effects", default="", metavar="LIST",
@@ -89,7 +89,10 @@ def replay_command(args: argparse.Namespace) -> int:
     meta = {"driver": "sim", "controller": "open-loop replay", "software": f"antiswing {__version__}",
             "inputs": str(args.inputs), "effects": [spec.label for spec in specs],
             "sensors": sensors.to_dict()}
-    write_recording(args.out, columns, config, meta)
+    # the sidecar is the parameter file in force (CONTRACTS §2): the plant's effects included
+    in_force = config_from_dict({**config.to_dict(), "effects": {
+        **config.effects, **{spec.label: dict(spec.values) for spec in specs}}})
+    write_recording(args.out, columns, in_force, meta)
     print(f"wrote {len(grid)} samples to {args.out}", file=sys.stderr)
     return 0
 

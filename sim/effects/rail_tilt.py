@@ -15,7 +15,7 @@ class RailTilt(Effect):
     )
 
     def apply(self, p, axis, values):
-        # the kernel subtracts M g sin(RAIL_TILT) on x: a lowered tip pulls toward +x
+        # the kernel tilts gravity by RAIL_TILT toward −x for every body: a lowered tip pulls +x
         p[ix.RAIL_TILT] = -values["tilt_rad"]
 
 

@@ -62,6 +62,8 @@ def test_effects_and_realistic_sensors_show_in_the_recording(tmp_path, config_fi
     rec = read_recording(out)
     assert rec["phi"][0] == pytest.approx(0.006, abs=3e-4)  # offset, within one swing count
     assert rec.meta["effects"] == ["sensor_offset:phi"]
+    # the sidecar is the parameter file in force: replaying it reproduces the plant
+    assert rec.config.effects == {"sensor_offset:phi": {"offset": 0.006}}
 
 
 def run_cli(*args):

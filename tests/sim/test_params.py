@@ -72,6 +72,7 @@ def test_optional_direction_keys_are_read():
     (("friction", "gamma"), KeyError, "friction.gamma"),
     (("friction", "x", "zero_band"), 0.0, "friction.x.zero_band"),
     (("gains",), {}, "unknown key (top level).gains"),
+    (("friction", "x", "stiction_v"), 0.1, "friction.x.stiction_v = 0.1 V is below the Coulomb"),
     (("limits",), {"x_min_m": 1.0, "x_max_m": 0.5}, "limits.x_min_m"),
     (("limits",), {"x_max": 1.0}, "unknown key limits.x_max"),
     (("effects",), {"stiction:x": {"excess_v": "big"}}, "effects.stiction:x.excess_v"),
