@@ -76,10 +76,8 @@ def _error_handlers(app: FastAPI) -> None:
     async def invalid(request: Request, exc: RequestValidationError):
         errors = exc.errors()
         first = errors[0] if errors else {"loc": (), "msg": "invalid request"}
-        loc = [str(part) for part in first.get("loc", ()) if part not in ("body",)]
-        field = ".".join(loc) or None
-        detail = [{"field": ".".join(str(p) for p in e.get("loc", ()) if p != "body"),
-                   "message": e.get("msg")} for e in errors]
+        field = _field_path(first)
+        detail = [{"field": _field_path(e) or "body", "message": e.get("msg")} for e in errors]
         return _refusal(422, f"{field or 'body'}: {first.get('msg')}", field, detail=detail)
 
     for error_type, status in _STATUS:
@@ -88,6 +86,20 @@ def _error_handlers(app: FastAPI) -> None:
                 else str(exc)
             return _refusal(status, message, _field_of(message))
         app.add_exception_handler(error_type, handler)
+
+
+# pydantic names the member of a union it tried (`params.kp.float`): not part of the field
+_UNION_BRANCHES = {"float", "int", "str", "bool", "none", "list", "dict"}
+
+
+def _field_path(error: dict) -> str | None:
+    """The offending field as the client wrote it: `params.kp`, or None for the body itself
+    (a body that is not JSON has no field)."""
+    if error.get("type") == "json_invalid":
+        return None
+    parts = [str(p) for p in error.get("loc", ()) if p != "body"]
+    parts = [p for p in parts if p not in _UNION_BRANCHES and "[" not in p]
+    return ".".join(parts) or None
 
 
 def _guards(auth: Auth, lease: Lease):

@@ -108,6 +108,7 @@ def test_bad_maneuver_is_refused_with_422_naming_the_field(tmp_path, body, field
     ("/api/controller", {"name": "none", "params": {"friction_compensation": True}}, "name"),
     ("/api/controller", {"name": "pd", "params": {"kp_x": float("nan")}}, "params.kp_x"),
     ("/api/controller", {"name": "pd", "params": {"kp_z": 1.0}}, "kp_z"),
+    ("/api/controller", {"name": "delay", "params": {"k_del": "strong"}}, "params.k_del:"),
     ("/api/crane", {"cable_length_m": -1.0}, "cable_length_m"),
     ("/api/crane", {"load_mass_kg": "heavy"}, "load_mass_kg"),
     ("/api/crane", {}, "cable_length_m"),
