@@ -31,6 +31,7 @@ from antiswing.sim.sensors import CHANNELS, Sensors
 
 DEFAULT_WATCHDOG_MS = 50
 MAX_WATCHDOG_MS = 1000
+SELECT_EARLY_S = 0.0015  # the selector wakes the board this early; it sleeps the rest exactly
 TX_BACKLOG_LIMIT = 4096   # bytes the board queues for a host that does not read; then it drops
 REALTIME_PRIORITY = 11    # SCHED_FIFO level: one above the daemon's control thread, as a
                           # board's timer interrupt would preempt the host
@@ -240,7 +241,10 @@ class BoardEmulator:
         selector.register(self._wake_r, selectors.EVENT_READ, "wake")
         next_tick = self.firmware.period_s
         while True:
-            timeout = max(0.0, next_tick - self.now()) if self.firmware.paced else None
+            # the selector rounds its time-out up to whole milliseconds: wake early, then sleep
+            # the rest precisely, as a board's timer interrupt comes on time
+            timeout = max(0.0, next_tick - self.now() - SELECT_EARLY_S) \
+                if self.firmware.paced else None
             if self._tx:   # a host slow to read: retry the write soon
                 timeout = 0.001 if timeout is None else min(timeout, 0.001)
             for key, _ in selector.select(timeout):
@@ -264,8 +268,9 @@ class BoardEmulator:
 
     def _tick_if_due(self, next_tick: float) -> float:
         """Run the period that is due, if one is; returns the next deadline."""
-        if self.now() < next_tick:
+        if next_tick - self.now() > SELECT_EARLY_S:
             return next_tick
+        time.sleep(max(0.0, next_tick - self.now()))
         with self._lock:
             self._queue(self.firmware.tick(self.now()))
         # deadlines stay on the k·period grid; missed periods are skipped, not replayed in a burst

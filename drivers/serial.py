@@ -1,11 +1,14 @@
 """The crane on a serial line: the interface board's wire protocol spoken over pyserial-asyncio.
 
 A reader task decodes the board's frames as they come: reports (the encoders, once per board
-period) and the answers to requests. read() returns the newest report not yet returned, waiting
-for one at most `sample_timeout_periods` board periods: a silent board is a lost link (FAULT),
-never a stale sample. With a board that has no clock of its own (the emulator's step mode)
-read() polls it, which advances it one period. The board's watchdog is armed on enable; if it
-ever trips, or the board drops its amplifiers, the driver faults: the operator re-enables.
+period) and the answers to requests. read() never makes the control tick wait for the board when
+a report it has not returned yet is already here: it returns that one at once (the one before the
+newest when it fell behind by more than a report, so that its next tick finds one waiting too).
+Only when none is here does it wait, at most `sample_timeout_periods` board periods: a silent
+board is a lost link (FAULT), never a stale or repeated sample. With a board that has no clock
+of its own (the emulator's step mode) read() polls it, which advances it one period. The board's
+watchdog is armed on enable; if it ever trips, or the board drops its amplifiers, the driver
+faults: the operator re-enables. docs/wire_protocol.md says why not poll-on-demand.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ log = logging.getLogger("antiswing.drivers.serial")
 
 DEFAULT_BAUDRATE = 250_000     # a 37-byte report at 100 Hz uses 15 % of it
 REPLY_TIMEOUT_S = 0.25
+BEHIND_MARGIN_PERIODS = 0.02  # see SerialDriver._take
 
 
 def _open_failure(exc: Exception) -> str:
@@ -46,6 +50,25 @@ def _name(kind, value: int) -> str:
         return kind(value).name
     except ValueError:
         return f"0x{value:02x}"
+
+
+class _BoardLink(asyncio.Protocol):
+    """Decodes the board's bytes in the transport's own callback: a report is dispatched the
+    moment the event loop sees its bytes, with no reader task to schedule in between."""
+
+    def __init__(self, driver: "SerialDriver") -> None:
+        self.driver = driver
+        self.closed = asyncio.get_running_loop().create_future()
+
+    def data_received(self, data: bytes) -> None:
+        for frame in self.driver.decoder.feed(data):
+            self.driver._dispatch(frame)
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        if not self.closed.done():
+            self.closed.set_result(None)
+        self.driver._lose(f"driver serial: link to {self.driver.device} lost: "
+                          f"{exc or 'the device closed the link'}")
 
 
 class SerialDriver(Driver):
@@ -72,14 +95,21 @@ class SerialDriver(Driver):
         self.decoder = wire.Decoder()
         self.nacks = 0
         self.last_report: wire.Report | None = None
+        self.read_waits = 0     # reads that had to wait for a report: none new was here
+        self.read_behind = 0    # reads that returned the report before the newest (see _take)
         self._reset_link()
 
     def _reset_link(self) -> None:
-        self._reader = self._writer = self._task = None
+        self._writer: serial_asyncio_fast.SerialTransport | None = None
+        self._link: _BoardLink | None = None
         self._lost = ""
         self._seq = itertools.count()
         self._pending: dict[int, asyncio.Future] = {}
         self._reports = 0        # reports received on this link
+        self._previous_report: wire.Report | None = None   # the one before last_report
+        self._last_at = 0.0      # event-loop time last_report arrived
+        self._usual_age = None   # its age when a punctual read took it (the caller's phase)
+        self._was_behind = False
         self._returned = 0       # of which read() has returned up to here
         self._armed_after = None  # reports after this index must show the amplifiers on
         self._report_event = asyncio.Event()
@@ -89,14 +119,14 @@ class SerialDriver(Driver):
         self._reset_link()
         self.decoder = wire.Decoder()
         try:
-            self._reader, self._writer = await serial_asyncio_fast.open_serial_connection(
-                url=self.device, baudrate=self.baudrate, exclusive=True)
+            self._writer, self._link = await serial_asyncio_fast.create_serial_connection(
+                asyncio.get_running_loop(), lambda: _BoardLink(self), self.device,
+                baudrate=self.baudrate, exclusive=True)
             # whatever the board sent while nobody listened is stale
-            self._writer.transport.serial.reset_input_buffer()
+            self._writer.serial.reset_input_buffer()
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DriverError(f"driver serial: cannot open {self.device}: "
                               f"{_open_failure(exc)}") from exc
-        self._task = asyncio.create_task(self._receive(), name=f"serial-rx {self.device}")
         try:
             await self._handshake()
         except DriverError:
@@ -121,34 +151,28 @@ class SerialDriver(Driver):
         self.period_s = info.period_us / 1e6
         self.resolutions = encoder_resolutions(info.edges_per_line)
         await self._request(wire.Disable())
+        if info.flags & wire.INFO_PACED:
+            await self._align()
+
+    async def _align(self) -> None:
+        """Return half a period after a report: a caller that starts ticking now (the daemon
+        does) reads midway between two reports, as far as can be from the jitter of both. A
+        first read that had to wait would take the report of the tick after it instead, and
+        so would every read after it."""
+        await self._wait_for_report()
+        loop = asyncio.get_running_loop()
+        await asyncio.sleep(max(0.0, self._last_at + self.period_s / 2 - loop.time()))
 
     async def _close(self) -> None:
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._task
         if self._writer is not None:
             self._writer.close()
             with contextlib.suppress(Exception):
-                await asyncio.wait_for(self._writer.wait_closed(), 1.0)
+                await asyncio.wait_for(asyncio.shield(self._link.closed), 1.0)
         self._fail_pending("the link was closed")
-        self._reader = self._writer = self._task = None
-
-    async def _receive(self) -> None:
-        try:
-            while True:
-                data = await self._reader.read(4096)
-                if not data:
-                    raise DriverError("the device closed the link")
-                for frame in self.decoder.feed(data):
-                    self._dispatch(frame)
-        except asyncio.CancelledError:
-            raise
-        except (serial.SerialException, OSError) as exc:
-            self._lose(f"driver serial: link to {self.device} lost: {exc}")
+        self._writer = self._link = None
 
     def _lose(self, reason: str) -> None:
-        self._lost = reason
+        self._lost = self._lost or reason   # the first reason is the one that explains
         self._report_event.set()
         self._fail_pending(reason)
 
@@ -161,7 +185,8 @@ class SerialDriver(Driver):
     def _dispatch(self, frame: wire.Frame) -> None:
         msg = frame.message
         if isinstance(msg, wire.Report):
-            self.last_report = msg
+            self._previous_report, self.last_report = self.last_report, msg
+            self._last_at = asyncio.get_running_loop().time()
             self._reports += 1
             self._report_event.set()
             return
@@ -179,7 +204,7 @@ class SerialDriver(Driver):
     def _send(self, message: wire.Message) -> int:
         if self._lost:
             raise DriverError(self._lost)
-        if self._writer is None or self._writer.transport.is_closing():
+        if self._writer is None or self._writer.is_closing():
             raise DriverError(f"driver serial: the link to {self.device} is closed")
         seq = next(self._seq) % 256
         self._writer.write(wire.encode(message, seq))
@@ -229,6 +254,31 @@ class SerialDriver(Driver):
                       report.theta * res["theta"], self.config.crane.cable_length_m, flags)
 
     async def _next_report(self) -> wire.Report:
+        if self._reports == self._returned and not self._lost:
+            await self._drain()
+        if self._reports == self._returned and not self._lost:
+            self.read_waits += 1
+            await self._wait_for_report()
+            if self._lost:
+                raise DriverError(self._lost)
+            return self._take(punctual=False)
+        if self._lost:
+            raise DriverError(self._lost)
+        return self._take(punctual=True)
+
+    async def _drain(self) -> None:
+        """Let the transport decode bytes the OS already holds: a report that came while the
+        caller kept the event loop busy (the daemon's clock spins before each tick) is here."""
+        for _ in range(3):   # the task's own turn comes first, the transport's callback next
+            try:
+                pending = self._writer.serial.in_waiting
+            except (serial.SerialException, OSError, AttributeError):
+                return   # a link going down: the reader task says why
+            if self._reports != self._returned or not pending:
+                return
+            await asyncio.sleep(0)
+
+    async def _wait_for_report(self) -> None:
         timeout = self.sample_timeout_periods * self.period_s
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
@@ -239,8 +289,25 @@ class SerialDriver(Driver):
             except asyncio.TimeoutError:
                 raise DriverError(f"driver serial: no sample from the board on {self.device} "
                                   f"within {timeout * 1000:g} ms (link lost?)") from None
-        if self._lost:
-            raise DriverError(self._lost)
+
+    def _take(self, punctual: bool) -> wire.Report:
+        """The newest report, or the one before it when a late read finds both new and the
+        newest younger than a punctual read finds it: a late tick that took the newest would
+        leave nothing new for the next, punctual one, which would wait for the board, and so
+        every tick after it. Taking one period older data once keeps every later tick from
+        waiting (the margin keeps jitter from making it a habit)."""
+        new = self._reports - self._returned
+        age = asyncio.get_running_loop().time() - self._last_at
+        behind = (new >= 2 and not self._was_behind and self.info.flags & wire.INFO_PACED
+                  and self._usual_age is not None
+                  and age < self._usual_age - BEHIND_MARGIN_PERIODS * self.period_s)
+        if new == 1 and punctual:
+            self._usual_age = age
+        self._was_behind = behind   # never twice in a row: that would be a lag, not a catch-up
+        if behind:
+            self.read_behind += 1
+            self._returned = self._reports - 1
+            return self._previous_report
         self._returned = self._reports
         return self.last_report
 
@@ -268,6 +335,7 @@ class SerialDriver(Driver):
     def link_stats(self) -> dict:
         """Frames decoded and refused on the host side, and what the board last reported."""
         board = self.last_report
-        return {**self.decoder.stats(), "nacks": self.nacks,
+        return {**self.decoder.stats(), "nacks": self.nacks, "read_waits": self.read_waits,
+                "read_behind": self.read_behind,
                 "board_rx_errors": board.rx_errors if board else None,
                 "board_status": board.status if board else None}

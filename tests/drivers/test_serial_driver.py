@@ -364,3 +364,55 @@ def test_the_board_emulator_command_exits_cleanly_on_sigterm():
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(5) == 0 and device.startswith("/dev/")
     assert "SIGINT or SIGTERM stops it" in proc.stderr.read()
+
+
+def completes_at_once(coro):
+    """Run a coroutine one step: True if it finished without suspending (waiting) at all."""
+    try:
+        coro.send(None)
+    except StopIteration:
+        return True
+    coro.close()
+    return False
+
+
+def test_a_read_with_a_new_report_here_returns_it_without_waiting():
+    async def scenario(emulator):
+        driver = await connected(emulator, enable=False)
+        await asyncio.sleep(0.025)           # the board has sent two or three reports since
+        at_once = completes_at_once(driver.read())
+        waits = driver.read_waits
+        await driver.close()
+        return at_once, waits
+
+    with BoardEmulator(paced=True) as emulator:
+        at_once, waits = run(scenario(emulator))
+    assert at_once and waits == 0
+
+
+def test_reads_paced_at_a_random_phase_against_the_board_never_wait_for_it():
+    from antiswing.daemon.loop import RealClock
+    phase = np.random.default_rng().uniform(0.002, 0.008)   # away from the board's instants
+
+    async def scenario(emulator):
+        driver = await connected(emulator, watchdog_ms=1000)   # a stalled test is no fault
+        clock, ticks = RealClock(), []
+        # the board reports at t0 + k·period on the monotonic clock, which perf_counter shares
+        first = int((time.monotonic() - emulator._t0) / 0.01) + 2
+        start = time.perf_counter() - time.monotonic() + emulator._t0 + first * 0.01 + phase
+        k = 0
+        for _ in range(200):
+            await clock.wait_until(start + k * 0.01)
+            # as the daemon's loop does: deadlines already missed are skipped, not burst through
+            k = max(k + 1, int((time.perf_counter() - start) / 0.01) + 1)
+            ticks.append(round((await driver.read()).t / 0.01))
+            await driver.write(0.0, 0.0)
+        stats = driver.link_stats()
+        await driver.close()
+        return np.diff(ticks), stats
+
+    with BoardEmulator(paced=True) as emulator:
+        steps, stats = run(scenario(emulator))
+    # a shared machine may delay the board or this loop by a period now and then: a few
+    assert stats["read_waits"] <= 4, f"phase {phase * 1e3:.2f} ms"
+    assert (steps >= 1).all() and np.sum(steps != 1) <= 8, f"phase {phase * 1e3:.2f} ms"
