@@ -38,18 +38,24 @@ def load_position(x, phi, theta, L):
 
 
 @njit(cache=True, inline="always")
+def load_motion(x, phi, theta, L, xd, phid, thetad, L_dot):
+    """Load position P and its velocity Ṗ relative to the jib frame (rates as seen on the jib)."""
+    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    Pr, Pt, Pz = x - L * sp * ct, L * st, -L * cp * ct
+    Pr_d = xd - L_dot * sp * ct - L * (cp * ct * phid - sp * st * thetad)
+    Pt_d = L_dot * st + L * ct * thetad
+    Pz_d = -L_dot * cp * ct + L * (sp * ct * phid + cp * st * thetad)
+    return Pr, Pt, Pz, Pr_d, Pt_d, Pz_d
+
+
+@njit(cache=True, inline="always")
 def rigid_body(q, qd, L, L_dot, L_ddot, p, A, b):
     """Fill the mass matrix A (4×4) and the bias b (4) of the rigid crane; no drive or friction."""
     x, phi, theta = q[0], q[2], q[3]
     xd, gd, phid, thetad = qd[0], qd[1], qd[2], qd[3]
     m, M, J0, g = p[ix.M_LOAD], p[ix.M_TROLLEY], p[ix.J0], p[ix.GRAV]
     sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    Pr, Pt, Pz = x - L * sp * ct, L * st, -L * cp * ct
-
-    # Ṗ, the load's velocity relative to the jib frame.
-    Pr_d = xd - L_dot * sp * ct - L * (cp * ct * phid - sp * st * thetad)
-    Pt_d = L_dot * st + L * ct * thetad
-    Pz_d = -L_dot * cp * ct + L * (sp * ct * phid + cp * st * thetad)
+    Pr, Pt, Pz, Pr_d, Pt_d, Pz_d = load_motion(x, phi, theta, L, xd, phid, thetad, L_dot)
     # P̈ with q̈ = 0: velocity products and hoisting terms.
     w2 = phid * phid + thetad * thetad
     Pr_dd = (-L_ddot * sp * ct - 2.0 * L_dot * (cp * ct * phid - sp * st * thetad)
@@ -99,12 +105,8 @@ def energy(s, p):
     x, phi, theta, L = s[ix.X], s[ix.PHI], s[ix.THETA], s[ix.L]
     xd, gd, phid, thetad, L_dot = s[ix.XD], s[ix.GAMMAD], s[ix.PHID], s[ix.THETAD], s[ix.LD]
     m, M, J0, g = p[ix.M_LOAD], p[ix.M_TROLLEY], p[ix.J0], p[ix.GRAV]
-    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    Pr, Pt, Pz = x - L * sp * ct, L * st, -L * cp * ct
-    Pr_d = xd - L_dot * sp * ct - L * (cp * ct * phid - sp * st * thetad)
-    Pt_d = L_dot * st + L * ct * thetad
-    Pz_d = -L_dot * cp * ct + L * (sp * ct * phid + cp * st * thetad)
-    vr, vt, vz = Pr_d - gd * Pt, Pt_d + gd * Pr, Pz_d
+    Pr, Pt, Pz, Pr_d, Pt_d, Pz_d = load_motion(x, phi, theta, L, xd, phid, thetad, L_dot)
+    vr, vt, vz = Pr_d - gd * Pt, Pt_d + gd * Pr, Pz_d  # inertial velocity: Ṗ + ω × P
     kinetic = 0.5 * (M * (xd * xd + x * x * gd * gd) + J0 * gd * gd
                      + m * (vr * vr + vt * vt + vz * vz))
     tilt = p[ix.RAIL_TILT]  # potential of gravity in the (possibly tilted) jib frame
