@@ -1,9 +1,9 @@
 """The crane on a serial line: the interface board's wire protocol spoken over pyserial-asyncio.
 
-A reader task decodes the board's frames as they come: reports (the encoders, once per board
-period) and the answers to requests. read() never makes the control tick wait for the board when
-a report it has not returned yet is already here: it returns that one at once (the one before the
-newest when it fell behind by more than a report, so that its next tick finds one waiting too).
+The transport's receive callback decodes the board's frames as they come: reports (the encoders,
+once per board period) and the answers to requests. read() never makes the control tick wait
+for the board when a report it has not returned yet is already here: it returns that one at
+once (the one before the newest after a late tick, so that the next tick finds one waiting too).
 Only when none is here does it wait, at most `sample_timeout_periods` board periods: a silent
 board is a lost link (FAULT), never a stale or repeated sample. With a board that has no clock
 of its own (the emulator's step mode) read() polls it, which advances it one period. The board's
@@ -229,8 +229,8 @@ class SerialDriver(Driver):
     # --- lifecycle hooks -----------------------------------------------------------------------
     async def _enable(self) -> None:
         await self._request(wire.Enable(self.watchdog_ms))
-        # the reader task handles frames in order: every report from now on was sampled after
-        # the board switched the amplifiers on
+        # frames are handled in the order they arrive: every report from now on was sampled
+        # after the board switched the amplifiers on
         self._armed_after = self._reports
 
     async def _safe_stop(self) -> None:
@@ -254,17 +254,16 @@ class SerialDriver(Driver):
                       report.theta * res["theta"], self.config.crane.cable_length_m, flags)
 
     async def _next_report(self) -> wire.Report:
+        punctual = True
         if self._reports == self._returned and not self._lost:
             await self._drain()
         if self._reports == self._returned and not self._lost:
             self.read_waits += 1
+            punctual = False
             await self._wait_for_report()
-            if self._lost:
-                raise DriverError(self._lost)
-            return self._take(punctual=False)
         if self._lost:
             raise DriverError(self._lost)
-        return self._take(punctual=True)
+        return self._take(punctual)
 
     async def _drain(self) -> None:
         """Let the transport decode bytes the OS already holds: a report that came while the
@@ -273,7 +272,7 @@ class SerialDriver(Driver):
             try:
                 pending = self._writer.serial.in_waiting
             except (serial.SerialException, OSError, AttributeError):
-                return   # a link going down: the reader task says why
+                return   # a link going down: connection_lost says why
             if self._reports != self._returned or not pending:
                 return
             await asyncio.sleep(0)

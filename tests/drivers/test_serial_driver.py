@@ -416,3 +416,25 @@ def test_reads_paced_at_a_random_phase_against_the_board_never_wait_for_it():
     # a shared machine may delay the board or this loop by a period now and then: a few
     assert stats["read_waits"] <= 4, f"phase {phase * 1e3:.2f} ms"
     assert (steps >= 1).all() and np.sum(steps != 1) <= 8, f"phase {phase * 1e3:.2f} ms"
+
+
+def test_a_late_tick_takes_the_older_report_once_so_the_next_tick_does_not_wait():
+    async def scenario(emulator):
+        driver = await connected(emulator, watchdog_ms=1000)
+        start = driver._last_at + 0.02 + 0.005   # 5 ms after the board's instants
+        loop, ticks, at_once = asyncio.get_running_loop(), [], []
+        for k in range(8):
+            late = 0.007 if k == 5 else 0.0      # tick 5 comes 7 ms late: past the next report
+            await asyncio.sleep(max(0.0, start + k * 0.01 + late - loop.time()))
+            read = driver.read()
+            at_once.append(completes_at_once(read) if k == 6 else None)
+            ticks.append(None if k == 6 else round((await read).t / 0.01))
+        stats = driver.link_stats()
+        await driver.close()
+        return ticks, at_once[6], stats
+
+    with BoardEmulator(paced=True) as emulator:
+        ticks, punctual_at_once, stats = run(scenario(emulator))
+    # the late tick 5 took the report of its own period, not the one just in for tick 6
+    assert ticks[5] == ticks[4] + 1 and ticks[7] == ticks[5] + 2
+    assert punctual_at_once and stats["read_behind"] == 1 and stats["read_waits"] == 0
