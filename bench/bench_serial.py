@@ -45,7 +45,7 @@ async def read_latencies(device: str, ticks: int, phase_s: float) -> dict:
     clock, latencies, board_ticks = RealClock(), [], []
     # the board's instants, from a report's arrival (event-loop time is the monotonic clock,
     # which perf_counter shares on Linux)
-    start = driver._last_at - time.monotonic() + time.perf_counter() + 2 * PERIOD + phase_s
+    start = driver.last_report_at - time.monotonic() + time.perf_counter() + 2 * PERIOD + phase_s
     k = 0
     for _ in range(ticks):
         await clock.wait_until(start + k * PERIOD)

@@ -331,6 +331,11 @@ class SerialDriver(Driver):
                         config.crane.voltage_limit_v, wire.DAC_FULL_SCALE_V)
         self.config = config
 
+    @property
+    def last_report_at(self) -> float:
+        """When the newest report arrived, on the monotonic clock (the event loop's time)."""
+        return self._last_at
+
     def link_stats(self) -> dict:
         """Frames decoded and refused on the host side, and what the board last reported."""
         board = self.last_report

@@ -397,9 +397,9 @@ def test_reads_paced_at_a_random_phase_against_the_board_never_wait_for_it():
     async def scenario(emulator):
         driver = await connected(emulator, watchdog_ms=1000)   # a stalled test is no fault
         clock, ticks = RealClock(), []
-        # the board reports at t0 + k·period on the monotonic clock, which perf_counter shares
-        first = int((time.monotonic() - emulator._t0) / 0.01) + 2
-        start = time.perf_counter() - time.monotonic() + emulator._t0 + first * 0.01 + phase
+        # the board's instants, from a report's arrival on the monotonic clock (perf_counter,
+        # the daemon's clock, shares it on Linux)
+        start = driver.last_report_at - time.monotonic() + time.perf_counter() + 0.02 + phase
         k = 0
         for _ in range(200):
             await clock.wait_until(start + k * 0.01)
@@ -421,7 +421,7 @@ def test_reads_paced_at_a_random_phase_against_the_board_never_wait_for_it():
 def test_a_late_tick_takes_the_older_report_once_so_the_next_tick_does_not_wait():
     async def scenario(emulator):
         driver = await connected(emulator, watchdog_ms=1000)
-        start = driver._last_at + 0.02 + 0.005   # 5 ms after the board's instants
+        start = driver.last_report_at + 0.02 + 0.005   # 5 ms after the board's instants
         loop, ticks, at_once = asyncio.get_running_loop(), [], []
         for k in range(8):
             late = 0.007 if k == 5 else 0.0      # tick 5 comes 7 ms late: past the next report
