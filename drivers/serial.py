@@ -14,11 +14,13 @@ faults: the operator re-enables. docs/wire_protocol.md says why not poll-on-dema
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import errno
 import itertools
 import logging
 import os
+import statistics
 
 import serial
 import serial_asyncio_fast
@@ -33,7 +35,7 @@ log = logging.getLogger("antiswing.drivers.serial")
 
 DEFAULT_BAUDRATE = 250_000     # a 37-byte report at 100 Hz uses 15 % of it
 REPLY_TIMEOUT_S = 0.25
-BEHIND_MARGIN_PERIODS = 0.02  # see SerialDriver._take
+BEHIND_MARGIN_PERIODS = 0.05  # see SerialDriver._take
 
 
 def _open_failure(exc: Exception) -> str:
@@ -108,8 +110,8 @@ class SerialDriver(Driver):
         self._reports = 0        # reports received on this link
         self._previous_report: wire.Report | None = None   # the one before last_report
         self._last_at = 0.0      # event-loop time last_report arrived
-        self._usual_age = None   # its age when a punctual read took it (the caller's phase)
-        self._was_behind = False
+        # its age when punctual reads took it: the caller's phase against the board
+        self._punctual_ages: collections.deque[float] = collections.deque(maxlen=15)
         self._returned = 0       # of which read() has returned up to here
         self._armed_after = None  # reports after this index must show the amplifiers on
         self._report_event = asyncio.Event()
@@ -294,16 +296,15 @@ class SerialDriver(Driver):
         newest younger than a punctual read finds it: a late tick that took the newest would
         leave nothing new for the next, punctual one, which would wait for the board, and so
         every tick after it. Taking one period older data once keeps every later tick from
-        waiting (the margin keeps jitter from making it a habit)."""
+        waiting. The margin keeps the board's jitter from making it a habit; the median keeps
+        one odd read from changing what "punctual" means."""
         new = self._reports - self._returned
         age = asyncio.get_running_loop().time() - self._last_at
-        behind = (new >= 2 and not self._was_behind and self.info.flags & wire.INFO_PACED
-                  and self._usual_age is not None
-                  and age < self._usual_age - BEHIND_MARGIN_PERIODS * self.period_s)
         if new == 1 and punctual:
-            self._usual_age = age
-        self._was_behind = behind   # never twice in a row: that would be a lag, not a catch-up
-        if behind:
+            self._punctual_ages.append(age)
+        if new >= 2 and self.info.flags & wire.INFO_PACED and self._punctual_ages \
+                and age < statistics.median(self._punctual_ages) \
+                - BEHIND_MARGIN_PERIODS * self.period_s:
             self.read_behind += 1
             self._returned = self._reports - 1
             return self._previous_report
