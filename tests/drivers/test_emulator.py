@@ -202,7 +202,7 @@ def test_garbage_injected_toward_the_host_arrives_between_whole_frames(paced_boa
 @pytest.mark.parametrize("argv, status, message", [
     (["--watchdog-ms", "0"], 2, "--watchdog-ms must be in 1..1000, got 0"),
     (["--sensors", "ideal", "--noise-counts", "2"], 2, "--noise-counts needs --sensors realistic"),
-    (["--effects", "no_such_effect"], 1, "unknown effect 'no_such_effect'"),
+    (["--effects", "no_such_effect"], 2, "unknown effect 'no_such_effect'"),
     (["--config", "/no/such/crane.json"], 1, "/no/such/crane.json"),
 ])
 def test_board_emulator_command_refuses_bad_options(argv, status, message, capsys):
