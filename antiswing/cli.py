@@ -13,6 +13,7 @@ import sys
 
 from antiswing import __version__
 from antiswing.errors import AntiswingError, InputError
+from antiswing.jsonready import json_ready
 
 # Subcommand modules, each with `register(subparsers)`; the parser it adds sets `func`.
 COMMANDS = (
@@ -47,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def print_json(document) -> None:
     """Print exactly one JSON document on stdout (the --json contract)."""
-    sys.stdout.write(json.dumps(document, indent=2, allow_nan=False) + "\n")
+    sys.stdout.write(json.dumps(json_ready(document), indent=2, allow_nan=False) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:

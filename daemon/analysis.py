@@ -12,7 +12,7 @@ import concurrent.futures
 import multiprocessing
 from pathlib import Path
 
-from antiswing.daemon.runs import json_safe
+from antiswing.jsonready import json_ready
 
 _pool: concurrent.futures.ProcessPoolExecutor | None = None
 
@@ -35,18 +35,18 @@ def shutdown() -> None:
 
 def _workbench(action: str, path: str, model: str, horizon_s: float) -> dict:
     from antiswing.ident.workbench import on_recording
-    return json_safe(on_recording(action, path, model, horizon_s))
+    return json_ready(on_recording(action, path, model, horizon_s))
 
 
 def friction_job(path: str, axis: str, zero_band: float | None = None) -> dict:
     """The friction estimate of one drive (runs in the worker)."""
     from antiswing.ident import friction_ls, series
-    return json_safe(friction_ls.identify(series.load(path), axis, zero_band))
+    return json_ready(friction_ls.identify(series.load(path), axis, zero_band))
 
 
 def _effects() -> dict:
     from antiswing.ident.workbench import effects_document
-    return json_safe(effects_document())
+    return json_ready(effects_document())
 
 
 def submit(fn, *args) -> concurrent.futures.Future:

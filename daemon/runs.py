@@ -10,7 +10,6 @@ from __future__ import annotations
 import collections
 import itertools
 import logging
-import math
 import threading
 import time
 from typing import Any, Mapping
@@ -21,17 +20,6 @@ from antiswing.sim.params import CraneConfig
 
 log = logging.getLogger("antiswing.daemon.runs")
 _IDS = itertools.count(1)
-
-
-def json_safe(value):
-    """JSON has no NaN: a fit's undetermined standard error is reported as null."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 class Run:

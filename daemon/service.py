@@ -29,7 +29,8 @@ DAEMON_CONTROLLERS = tuple(name for name in CONTROLLER_NAMES if name != "none")
 from antiswing.daemon.loop import PERIOD_S, ControlLoop
 from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
 from antiswing.daemon.recorder import Recorder
-from antiswing.daemon.runs import RunBook, json_safe
+from antiswing.daemon.runs import RunBook
+from antiswing.jsonready import json_ready
 from antiswing.daemon.safety import Safety, StopKind
 from antiswing.daemon.telemetry import TelemetryHub
 from antiswing.drivers.base import Driver, DriverState, Sample
@@ -362,7 +363,7 @@ class CraneService:
     def status(self) -> dict:
         """Everything a client may want to show; non-finite numbers become null (JSON)."""
         s = self.last_sample
-        return json_safe({
+        return json_ready({
             "mode": self.mode,
             "driver": {"name": self.driver.name, "state": self.driver.state.value,
                        "fault": self.driver.fault_reason or None},

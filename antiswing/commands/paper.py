@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from antiswing.jsonready import json_ready
 
 
 PAPER_POINTS = {"config1": (-90.0, 0.1, 0.45), "config2": (0.33, 0.31, 0.3)}
@@ -38,19 +39,6 @@ class _Progress:
 
     def __call__(self, message: str) -> None:
         print(f"[{time.perf_counter() - self.start:6.1f} s] {message}", file=sys.stderr)
-
-
-def _clean(value):
-    """JSON-ready: numpy scalars to floats, NaN to null."""
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(value) else float(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
 
 
 def damping_results(out: Path, grid: int, progress) -> dict:
@@ -152,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
                 "fuzzy_rules_filled": table.filled.tolist(), "fuzzy_tuning": tuning,
                 "maneuvers": maneuvers, "config": config.to_dict()}
     path = out / "results.json"
-    path.write_text(json.dumps(_clean(document), indent=2, allow_nan=False) + "\n",
+    path.write_text(json.dumps(json_ready(document), indent=2, allow_nan=False) + "\n",
                     encoding="utf-8")
     progress(f"wrote {path} and figures in {out}")
     return 0
