@@ -187,7 +187,7 @@ def noise_floor(series: Series, model: CraneModel, wins: Windows, spread: np.nda
     smooth = savgol_filter(series.y, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
     rng = np.random.default_rng(seed)
     q = np.array([RESOLUTION[c] for c in CHANNELS])
-    counts = np.floor(smooth / q + rng.random(4)) + rng.normal(0.0, _noise_counts(series),
+    counts = np.floor(smooth / q + rng.random(4)) + rng.normal(0.0, _noise_counts(series, smooth),
                                                                smooth.shape)
     remeasured = counts * q
     twins = [_with_channels(series, values) for values in (smooth, remeasured)]
@@ -203,10 +203,10 @@ def _with_channels(series: Series, y: np.ndarray) -> Series:
     return from_columns(columns, series.config, source="noise twin")
 
 
-def _noise_counts(series: Series) -> float:
-    """Reading noise beyond quantisation, in counts: the jitter about the smoothed path of the
-    smoothest channel (drives jerk with the controller's reaction; a free swing does not)."""
+def _noise_counts(series: Series, smooth: np.ndarray) -> float:
+    """Reading noise beyond quantisation, in counts: the jitter about the smoothed path
+    `smooth` of the smoothest channel (drives jerk with the controller's reaction; a free swing
+    does not)."""
     q = np.array([RESOLUTION[c] for c in CHANNELS])
-    smooth = savgol_filter(series.y, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
     rough = float(np.min(np.std(series.y - smooth, axis=0) / q))
     return float(np.sqrt(max(rough ** 2 - 1.0 / 12.0, 0.0)))
