@@ -31,6 +31,7 @@ import numbers
 from collections.abc import Mapping
 from typing import NamedTuple
 
+from antiswing.daemon import controller_spec as spec
 from antiswing.daemon.friction_comp import FrictionCompensator
 from antiswing.errors import InputError
 
@@ -298,73 +299,53 @@ class CraneController(_Loop):
 
 
 # --- registry ---------------------------------------------------------------------------------
-COMMON_PARAMS = {"kp": 100.0, "kd": 20.0, "rate_filter_s": 0.02, "x_floor_m": 0.05,
-                 "friction_compensation": False, "comp_zero_band": 0.002, "comp_slope": 20.0}
-LAW_PARAMS = {
-    "none": {},
-    "pd": {},
-    # None: designed by damping.py (the best-damped point of the map, not the paper's numbers)
-    "delay": {"k_del": None, "tau_del": None},
-    "delay2": {"k_del": None, "tau_del": None},
-    "swing_pd": {"kp_swing": None, "kd_swing": None},
-    "fuzzy": {"rules": None, "a": 1 / 3, "b": 2 / 3, "k_phi": None, "k_phid": None, "k_v": None},
-}
-CONTROLLER_NAMES = tuple(LAW_PARAMS)
-_POSITIVE = {"kp", "kd", "rate_filter_s", "x_floor_m", "comp_zero_band", "comp_slope", "tau_del"}
+# Defaults, units and ranges of every parameter live in controller_spec.py.
+COMMON_PARAMS = spec.defaults("pd")
+LAW_PARAMS = {name: {key: value for key, value in spec.defaults(name).items()
+                     if key not in COMMON_PARAMS} for name in spec.LAWS}
+CONTROLLER_NAMES = tuple(spec.LAWS)
 
 
-def _check_params(name: str, params: dict) -> dict:
-    if name not in LAW_PARAMS:
-        raise InputError(f"unknown controller {name!r} (expected one of {', '.join(LAW_PARAMS)})")
-    allowed = {**COMMON_PARAMS, **LAW_PARAMS[name]}
-    merged = dict(allowed)
-    for key, value in params.items():
-        if key not in allowed:
-            raise InputError(f"unknown parameter {key!r} for controller {name!r} "
-                             f"(known: {', '.join(sorted(allowed))})")
-        if key == "rules" or value is None:
-            merged[key] = value
-            continue
-        if key == "friction_compensation":
-            if not isinstance(value, bool):
-                raise InputError(f"friction_compensation must be true or false, got {value!r}")
-        elif isinstance(value, bool) or not isinstance(value, (int, float)) \
-                or not math.isfinite(value):
-            raise InputError(f"controller parameter {key!r} must be a finite number, got {value!r}")
-        elif key in _POSITIVE and value <= 0:
-            raise InputError(f"controller parameter {key!r} must be positive, got {value}")
-        merged[key] = value
-    return merged
+def _design(name: str, p: dict, keys: tuple[str, str], design) -> None:
+    """Fill the gains of `keys` the caller left out from a design function of damping.py."""
+    if all(p[key] is not None for key in keys):
+        return
+    try:
+        designed = design()
+    except InputError as exc:
+        raise InputError(f"params: no {name} design for kp = {p['kp']:g}, kd = {p['kd']:g}: "
+                         f"{exc} (give {' and '.join(keys)}, or other kp, kd)") from exc
+    for key, value in zip(keys, designed):
+        if p[key] is None:
+            p[key] = value
 
 
 def _swing_law(name: str, p: dict, scaling: Scaling):
+    from antiswing.daemon import damping
+
     if name in ("none", "pd"):
         return NoSwing()
     if name in ("delay", "delay2"):
-        if p["k_del"] is None or p["tau_del"] is None:
-            from antiswing.daemon.damping import design_delay
-            k_del, tau_del, _ = design_delay(name, p["kp"], p["kd"])
-            p["k_del"] = k_del if p["k_del"] is None else p["k_del"]
-            p["tau_del"] = tau_del if p["tau_del"] is None else p["tau_del"]
+        _design(name, p, ("k_del", "tau_del"),
+                lambda: damping.design_delay(name, p["kp"], p["kd"]))
         if name == "delay":
             return DelaySwing(p["k_del"], p["tau_del"], scaling.period)
         return Delay2Swing(p["k_del"], p["tau_del"], scaling.period, p["kp"], p["kd"])
     if name == "swing_pd":
-        if p["kp_swing"] is None or p["kd_swing"] is None:
-            from antiswing.daemon.damping import design_swing_pd
-            kp_s, kd_s, _ = design_swing_pd(p["kp"], p["kd"])
-            p["kp_swing"] = kp_s if p["kp_swing"] is None else p["kp_swing"]
-            p["kd_swing"] = kd_s if p["kd_swing"] is None else p["kd_swing"]
+        _design(name, p, ("kp_swing", "kd_swing"),
+                lambda: damping.design_swing_pd(p["kp"], p["kd"]))
         return SwingPD(p["kp_swing"], p["kd_swing"])
     from antiswing.daemon.fuzzy_design import fuzzy_law
     return FuzzySwing(fuzzy_law(p["rules"], p["a"], p["b"], p["k_phi"], p["k_phid"], p["k_v"]))
 
 
 def make_controller(name: str, config, **params):
-    """A controller by name (none|pd|delay|delay2|fuzzy|swing_pd) for a crane config; unknown
-    or non-finite parameters are refused with their name. Each call builds a fresh object (one
-    per axis law, so the two delay lines never share history)."""
-    p = _check_params(name, params)
+    """A controller by name (none|pd|delay|delay2|fuzzy|swing_pd) for a crane config. Every
+    parameter is checked against its range, and the law's sampled closed loop on this crane
+    must be stable and damped (controller_spec.py): else an InputError naming the parameter, or
+    the parameters and the damping they would give. Each call builds a fresh object (one per
+    axis law, so the two delay lines never share history); `.damping` is what the check found."""
+    p = spec.check_params(name, params)
     scaling = Scaling.from_config(config)
     comp_x = comp_g = None
     if p["friction_compensation"]:
@@ -375,6 +356,10 @@ def make_controller(name: str, config, **params):
     label = name + ("+fc" if p["friction_compensation"] else "")
     if name == "none":
         return OpenLoop(label, scaling, p["rate_filter_s"], comp_x, comp_g)
-    return CraneController(label, scaling, _swing_law(name, p, scaling),
-                           _swing_law(name, p, scaling), p["kp"], p["kd"], p["rate_filter_s"],
-                           comp_x, comp_g, p["x_floor_m"])
+    law_x, law_gamma = _swing_law(name, p, scaling), _swing_law(name, p, scaling)
+    damping = spec.check_closed_loop(name, p, scaling.period, scaling.length,
+                                     getattr(law_x, "law", None), given=params)
+    controller = CraneController(label, scaling, law_x, law_gamma, p["kp"], p["kd"],
+                                 p["rate_filter_s"], comp_x, comp_g, p["x_floor_m"])
+    controller.damping = damping
+    return controller

@@ -210,10 +210,28 @@ def design_swing_pd(kp=KP_DEFAULT, kd=KD_DEFAULT) -> tuple[float, float, float]:
     """(Kp_s, Kd_s, ζ): the swing-PD gains with the best-damped dominant pair, by grid search."""
     kps, kds = np.meshgrid(np.linspace(-300.0, 50.0, 141), np.linspace(0.0, 40.0, 161),
                            indexing="ij")
-    root, zeta, stable = dominant(swing_pd_roots(kps, kds, kp, kd))
-    zeta = np.where(stable, zeta, np.nan)
-    i, j = np.unravel_index(np.nanargmax(zeta), zeta.shape)
+    with np.errstate(all="ignore"):
+        root, zeta, stable = _guarded(lambda: dominant(swing_pd_roots(kps, kds, kp, kd)))
+    i, j = _best(np.where(stable, zeta, np.nan), "swing PD", kp, kd)
     return float(kps[i, j]), float(kds[i, j]), float(zeta[i, j])
+
+
+def _guarded(compute):
+    """A design computation whose numerical failure (overflow into a matrix, no eigenvalues)
+    is the caller's bad input, not a crash."""
+    try:
+        return compute()
+    except (np.linalg.LinAlgError, FloatingPointError, OverflowError, ValueError) as exc:
+        raise InputError(f"the design's roots could not be computed ({exc})") from exc
+
+
+def _best(zeta: np.ndarray, what: str, kp: float, kd: float) -> tuple[int, ...]:
+    """Index of the best-damped grid point; InputError when no point of the grid is stable."""
+    finite = np.isfinite(zeta)
+    if not finite.any():
+        raise InputError(f"no point of the {what} design grid is stable with Kp = {kp:g}, "
+                         f"Kd = {kd:g}")
+    return np.unravel_index(np.argmax(np.where(finite, zeta, -np.inf)), zeta.shape)
 
 
 DESIGN_RANGES = {"delay": ((-300.0, 0.0), (0.01, 0.3)), "delay2": ((0.0, 1.0), (0.01, 0.6))}
@@ -227,13 +245,18 @@ def design_delay(controller: str, kp: float = KP_DEFAULT, kd: float = KD_DEFAULT
     (k_lo, k_hi), (t_lo, t_hi) = DESIGN_RANGES[controller]
     ks, taus = np.linspace(k_lo, k_hi, 41), np.linspace(t_lo, t_hi, 41)
     kk, tt = np.meshgrid(ks, taus, indexing="ij")
-    zeta, _ = damping_ratio(controller, kk, tt, order, kp, kd)
-    i, j = np.unravel_index(np.nanargmax(zeta), zeta.shape)
+    with np.errstate(all="ignore"):
+        zeta, _ = _guarded(lambda: damping_ratio(controller, kk, tt, order, kp, kd))
+    i, j = _best(zeta, f"{controller} map", kp, kd)
 
     def negative_zeta(z):
         if not (k_lo <= z[0] <= k_hi and t_lo <= z[1] <= t_hi):
             return 1.0
-        value, _ = damping_ratio(controller, z[0], z[1], order, kp, kd, exact=True)
+        try:
+            with np.errstate(all="ignore"):
+                value, _ = damping_ratio(controller, z[0], z[1], order, kp, kd, exact=True)
+        except (np.linalg.LinAlgError, ValueError):
+            return 1.0   # a point whose roots cannot be computed is no optimum
         return -float(value) if np.isfinite(value) else 1.0
 
     start = np.array([kk[i, j], tt[i, j]])

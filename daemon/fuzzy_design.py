@@ -79,9 +79,9 @@ def _rules_array(rules) -> np.ndarray:
         table = np.array([[LABELS.index(cell) if isinstance(cell, str) else int(cell)
                            for cell in row] for row in rules])
     except (ValueError, TypeError) as exc:
-        raise InputError(f"fuzzy rules must be 7 rows of 7 labels from {LABELS}: {exc}") from exc
+        raise InputError(f"params.rules: must be 7 rows of 7 labels from {LABELS}: {exc}") from exc
     if table.shape != (7, 7) or table.min() < 0 or table.max() > 6:
-        raise InputError(f"fuzzy rules must be 7 rows of 7 labels from {LABELS}")
+        raise InputError(f"params.rules: must be 7 rows of 7 labels from {LABELS}")
     return table
 
 

@@ -131,3 +131,70 @@ def simulate(law: Law, scenarios, duration: float = 6.0, kp: float = KP_DEFAULT,
     _run(ad, bd, states0, refs, law.kind, scalars, p, centres, kp, kd,
          min(v_limit, 1e300), out, actions)
     return tau, out, actions, refs
+
+
+# --- the sampled loop as a matrix: what the stability check of controller_spec.py uses -----------
+PLANT, X_PREV, X_RATE, PHI_RATE, RATE_DELAYED, HISTORY = 0, 4, 5, 6, 7, 8
+TRACKING_STATES = [0, 1, X_PREV, X_RATE]    # states the trolley's PD loop lives on
+
+
+def _controller_step(z: np.ndarray, law: Law, kp: float, kd: float, step: float, alpha: float,
+                     lag: int, frac: float, ad: np.ndarray, bd: np.ndarray) -> np.ndarray:
+    """One 100 Hz tick of the encoder-fed controller (controllers.CraneController with no
+    reference) on the normalised linear plant, for states as columns of z: linear, so the
+    closed-loop matrix is this step applied to the identity. History holds φ of the last
+    `lag` + 1 ticks; RATE_DELAYED the filtered φ rate of tick k − lag − 1 (what the delay
+    line stores beside φ)."""
+    plant, history = z[:4], z[HISTORY:]
+    x, phi = plant[0], plant[2]
+    x_rate = (1 - alpha) * z[X_RATE] + alpha * (x - z[X_PREV]) / step
+    phis = np.vstack([phi[None], history])            # φ of ticks k, k − 1, …, k − lag − 1
+    phi_rate = (1 - alpha) * z[PHI_RATE] + alpha * (phi - phis[1]) / step
+    rate_lagged = (1 - alpha) * z[RATE_DELAYED] + alpha * (phis[lag] - phis[lag + 1]) / step
+    delayed = frac * phis[lag + 1] + (1 - frac) * phis[lag]     # DelayLine's interpolation
+    delayed_rate = frac * z[RATE_DELAYED] + (1 - frac) * rate_lagged
+    if law.kind == LAW_DELAY:
+        swing = law.k_del * delayed
+    elif law.kind == LAW_DELAY2:
+        swing = -law.k_del * (kp * delayed + kd * delayed_rate)
+    elif law.kind == LAW_SWING_PD:
+        swing = law.kp_swing * phi + law.kd_swing * phi_rate
+    else:
+        swing = 0.0 * phi
+    action = -kp * x - kd * x_rate + swing
+    out = np.empty_like(z)
+    out[:4] = ad @ plant + bd[:, None] * action[None]
+    out[X_PREV], out[X_RATE], out[PHI_RATE], out[RATE_DELAYED] = x, x_rate, phi_rate, rate_lagged
+    out[HISTORY:] = phis[:-1]
+    return out
+
+
+def sampled_roots(law: Law, kp: float, kd: float, step: float, rate_filter: float,
+                  max_history: int = 256) -> np.ndarray:
+    """Closed-loop poles, as continuous-time equivalents s = ln(z)/step (normalised), of the
+    controller as it runs: sampled every `step`, rates from the filtered backward difference
+    (time constant `rate_filter`), the delay line interpolating between samples. With no swing
+    law the swing mode is the open-loop one (φ feeds nothing back): only the tracking modes
+    are returned. `law.kind` LAW_FUZZY is not linear: pass its linearisation (a swing PD).
+
+    The matrix has a row per tick of delay; eigenvalues cost its cube (7 s for the 1400 ticks
+    of τdel = T on a 50 m cable). A delay longer than `max_history` ticks is modelled at the
+    coarser step τdel/max_history instead (below 0.004 T). Measured on 5 and 50 m cables for
+    delays of 0.12-0.9 T: ζ moves by at most 0.0004, always to the less damped side."""
+    if law.kind == LAW_FUZZY:
+        raise ValueError("linearise the fuzzy law first (controller_spec.fuzzy_equivalents)")
+    delayed = law.kind in (LAW_DELAY, LAW_DELAY2)
+    if delayed:
+        step = max(step, law.tau_del / max_history)
+    delay = law.tau_del / step if delayed else 0.0
+    lag = int(math.floor(delay))
+    frac = delay - lag
+    ad, bd = _discretise(step)
+    alpha = step / (rate_filter + step)
+    size = HISTORY + lag + 1
+    with np.errstate(all="ignore"):
+        matrix = _controller_step(np.eye(size), law, kp, kd, step, alpha, lag, frac, ad, bd)
+        if law.kind == LAW_NONE:
+            matrix = matrix[np.ix_(TRACKING_STATES, TRACKING_STATES)]
+        z = np.linalg.eigvals(matrix)
+        return np.log(z.astype(complex)) / step

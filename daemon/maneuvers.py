@@ -91,18 +91,20 @@ class ManeuverResult:
                                 "gamma_rad": float(s[-1, ix.GAMMA] - gamma_target)}}
 
 
-def run_maneuver(config, maneuver: str, controller: str = "fuzzy",
+def run_maneuver(config, maneuver: str, controller="fuzzy",
                  friction_compensation: bool = False, duration: float = 20.0, effects=(),
                  sensors: Sensors | None = None, **controller_params) -> ManeuverResult:
-    """Run one maneuver closed-loop at 100 Hz; `sensors` defaults to realistic encoders."""
+    """Run one maneuver closed-loop at 100 Hz; `sensors` defaults to realistic encoders.
+    `controller` is a name for make_controller, or a controller object built elsewhere (the
+    tests run laws the closed-loop check refuses, to show what it refused)."""
     if maneuver not in MANEUVERS:
         raise InputError(f"unknown maneuver {maneuver!r} (expected one of {', '.join(MANEUVERS)})")
     spec = MANEUVERS[maneuver]
     model = CraneModel.from_config(config, effects)
     period = config.crane.swing_period_s
     traj_x, traj_g = spec.trajectories(period)
-    law = make_controller(controller, config, friction_compensation=friction_compensation,
-                          **controller_params)
+    law = controller if not isinstance(controller, str) else make_controller(
+        controller, config, friction_compensation=friction_compensation, **controller_params)
     sensors = Sensors("realistic") if sensors is None else sensors
     plant = Plant(model.params(), model.initial_state(x=spec.x_start))
     steps = int(round(duration / CONTROL_DT))

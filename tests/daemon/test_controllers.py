@@ -105,13 +105,15 @@ def test_registry_knows_every_name_and_builds_fresh_objects():
 
 
 @pytest.mark.parametrize("name, params, match", [
-    ("bogus", {}, "unknown controller 'bogus'"),
-    ("delay", {"k_dell": 1.0}, "unknown parameter 'k_dell'"),
-    ("delay", {"k_del": math.nan}, "'k_del' must be a finite number"),
-    ("pd", {"kp": math.inf}, "'kp' must be a finite number"),
-    ("pd", {"kd": -1.0}, "'kd' must be positive"),
-    ("fuzzy", {"friction_compensation": "yes"}, "friction_compensation must be true or false"),
-    ("swing_pd", {"kp_swing": True}, "'kp_swing' must be a finite number"),
+    ("bogus", {}, "^name: unknown controller 'bogus'"),
+    ("delay", {"k_dell": 1.0}, "^params.k_dell: unknown parameter"),
+    ("delay", {"k_del": math.nan}, "^params.k_del: must be a finite number"),
+    ("pd", {"kp": math.inf}, "^params.kp: must be a finite number"),
+    ("pd", {"kd": -1.0}, r"^params.kd: -1 is outside \[0.1, 500\]"),
+    ("fuzzy", {"friction_compensation": "yes"},
+     "^params.friction_compensation: must be true or false"),
+    ("swing_pd", {"kp_swing": True}, "^params.kp_swing: must be a number"),
+    ("fuzzy", {"rules": [["ZO"] * 7] * 6}, "^params.rules: must be 7 rows of 7 labels"),
 ])
 def test_bad_parameters_are_refused_by_name(name, params, match):
     with pytest.raises(InputError, match=match):
