@@ -4,7 +4,7 @@ Two gates stand in front of every controller make_controller() builds, so the da
 PUT /api/controller and its rebuild of the running law for a new cable (PUT /api/crane) both
 pass them:
 
-1. Bounds (PARAMS): every parameter has a unit and a range a laboratory crane allows. The gains
+1. Bounds (COMMON, LAWS): every parameter has a unit and a range a laboratory crane allows. The gains
    are in the paper's normalised units (x in cable lengths, τ = t/T), so one range holds for every
    crane; the ranges are an outer box that catches typos and unit mistakes, not a design rule.
    A value outside is an InputError "params.NAME: …" with the unit and the range.
@@ -134,9 +134,9 @@ SET_GAP = 0.02   # b − a at least: the PS and PM sets must not merge
 
 def defaults(name: str) -> dict:
     """Every parameter of a law with its default (None: designed)."""
-    common = {key: spec.default for key, spec in COMMON.items()}
-    law = {key: (spec.default if isinstance(spec, Param) else spec)
-           for key, spec in LAWS[name].items()}
+    common = {key: param.default for key, param in COMMON.items()}
+    law = {key: (param.default if isinstance(param, Param) else param)
+           for key, param in LAWS[name].items()}
     return {**common, "friction_compensation": False, **law}
 
 
