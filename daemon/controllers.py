@@ -17,6 +17,10 @@ Inputs (SI units), the contract with the daemon's 100 Hz loop:
    motion.Reference(x, gamma, x_dot, gamma_dot) as the daemon passes it)
 Output: Voltages(u_x, u_gamma) [V], clipped to the configured voltage limit.
 
+Before make_controller returns a law, controller_spec.py checks every parameter against its
+unit and range and the law's sampled closed loop on the given crane (stable, damped): both the
+daemon's choice of a law and its rebuild for a new cable go through it.
+
 Swing-law sign (see damping.py): V = V_pd + Vs with Vs = Kdel·φ(τ − τdel) for "delay" (Kdel =
 −90 as the paper prints), Vs = −Kdel·(Kp φd + Kd φd′) for "delay2" (its delayed swing subtracted
 from the position reference; Kdel = +0.33), Vs = Kp_s φ + Kd_s φ′ for "swing_pd".

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import event, given, settings, strategies as st
 
 from antiswing.daemon import controller_spec as spec
 from antiswing.daemon import controllers as c
@@ -137,13 +137,16 @@ def _edges(name, key):
     p = _spec(name, key)
     near = [v for b in (p.low, p.high) for v in (b, math.nextafter(b, -math.inf),
                                                  math.nextafter(b, math.inf))]
-    return st.sampled_from(EDGES + near) | st.floats() | st.integers(-10 ** 6, 10 ** 6)
+    return (st.sampled_from(EDGES + near) | st.floats() | st.integers(-10 ** 6, 10 ** 6)
+            | st.floats(p.low, p.high))
 
 
 @st.composite
 def _law_and_params(draw):
-    name, key = draw(st.sampled_from(NUMERIC))
-    return name, {**BASE[name], key: draw(_edges(name, key))}
+    """One law with one to three of its parameters at the edges of floating point."""
+    name = draw(st.sampled_from(LAWS))
+    keys = draw(st.permutations([k for n, k in NUMERIC if n == name]))[:draw(st.integers(1, 3))]
+    return name, {**BASE[name], **{key: draw(_edges(name, key)) for key in keys}}
 
 
 @settings(max_examples=300, deadline=None)
@@ -154,7 +157,9 @@ def test_any_number_gives_a_working_controller_or_an_input_error(case):
         controller = c.make_controller(name, paper_config(), **params)
     except InputError as exc:
         assert str(exc).startswith("params")
+        event("refused by the check" if str(exc).startswith("params: ") else "out of range")
         return
+    event("built")
     assert controller.damping.acceptable
     for k in range(3):
         u = controller.update(0.01 * k, {"x": 0.5, "gamma": 0.1, "phi": 0.01, "theta": -0.01},
@@ -246,26 +251,31 @@ def test_rest_refuses_bad_gains_with_422_naming_the_field_and_the_law_keeps_runn
             typo = await put(client, {"name": "delay", "params": {"kp": 1e-300, "kd": 1e6}})
             unstable = await put(client, {"name": "delay", "params": {"k_del": 90.0,
                                                                       "tau_del": 0.1}})
-            chosen = await put(client, {"name": "delay2", "params": {"k_del": 0.33,
-                                                                     "tau_del": 0.31}})
-            short = await put(client, {"cable_length_m": 0.05}, "/api/crane")
-            status = (await client.get("/api/status")).json()
+            kept = (await client.get("/api/controller")).json()["name"]
             moved = await client.post("/api/maneuver", headers=AUTH,
                                       json={"kind": "translate", "x_m": 0.3})
             await until(lambda: service.runs.active is None, service)
             await ticks(service, 5)
-            return typo, unstable, chosen, short, status, moved, service.last_sample
+            arrived = service.last_sample.x
+            chosen = await put(client, {"name": "delay2", "params": {"k_del": 0.33,
+                                                                     "tau_del": 0.31}})
+            short = await put(client, {"cable_length_m": 0.05}, "/api/crane")
+            status = (await client.get("/api/status")).json()
+            return typo, unstable, kept, moved, arrived, chosen, short, status
 
-    typo, unstable, chosen, short, status, moved, sample = asyncio.run(scenario())
+    typo, unstable, kept, moved, arrived, chosen, short, status = asyncio.run(scenario())
     assert typo.status_code == 422 and typo.json()["field"] == "params.kp"
     assert "[1, 2500]" in typo.json()["error"]
     assert unstable.status_code == 422 and unstable.json()["field"] == "params"
     assert "would be unstable" in unstable.json()["error"]
+    # the default law stayed installed and still moves the crane
+    assert kept == "pd" and moved.status_code == 200, moved.text
+    # within the PD's friction band: 0.9 V of Coulomb friction over Kp/T² = 27.6 V/m, 33 mm
+    assert arrived == pytest.approx(0.6, abs=0.035)
+    # a new cable is checked under the running law: refused, crane and law unchanged
     assert chosen.status_code == 200, chosen.text
     assert short.status_code == 422 and "L = 0.05 m" in short.json()["error"]
     assert status["crane"]["cable_length_m"] == 0.9 and status["controller"]["name"] == "delay2"
-    assert moved.status_code == 200, moved.text
-    assert sample.x == pytest.approx(0.6, abs=0.01)    # the installed law did the move
 
 
 def test_rest_answers_every_edge_value_with_200_or_422(tmp_path):

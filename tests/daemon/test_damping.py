@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from antiswing.daemon import damping as d
+from antiswing.errors import InputError
 
 A = 4 * math.pi ** 2
 
@@ -88,3 +89,13 @@ def test_design_delay_finds_the_map_optimum():
     k, tau, zeta = d.design_delay("delay2")
     assert zeta == pytest.approx(float(d.damping_ratio("delay2", k, tau, exact=True)[0]))
     assert zeta > 0.27
+
+
+@pytest.mark.parametrize("kp, kd", [(1e-300, 1e6), (5e-324, 1.0), (1e308, 1e308)])
+@pytest.mark.parametrize("design", [lambda kp, kd: d.design_delay("delay", kp, kd),
+                                    lambda kp, kd: d.design_delay("delay2", kp, kd),
+                                    d.design_swing_pd])
+def test_a_design_that_finds_nothing_stable_is_an_input_error(design, kp, kd):
+    """Gains a typo can produce once gave "All-NaN slice encountered" (HTTP 500)."""
+    with pytest.raises(InputError, match="no point of the .* grid is stable|could not be comp"):
+        design(kp, kd)
