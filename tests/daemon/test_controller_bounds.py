@@ -101,7 +101,8 @@ def test_checked_root_is_what_the_controller_does_on_the_linear_crane(name, para
                                                                        tolerance):
     """The check's dominant root against the encoder-fed controller object on the paper's linear
     model in SI units (exact hold at 100 Hz, the default 20 ms rate filter). On a 0.1 m cable the
-    continuous map is off by 15-30 % in decay; the sampled model is not."""
+    continuous map's decay rates are 4-28 % off (the tick is 1.6 % of a period, the filter
+    3 %); the sampled model's are within 4 % (the fit of sampled peaks)."""
     config = _config().replace_crane(cable_length_m=length)
     period = config.crane.swing_period_s
     controller = c.make_controller(name, config, **params)
@@ -126,6 +127,27 @@ def test_fuzzy_law_is_checked_as_its_linearisation_at_zero():
     # Kv·Kφ = −90 and Kv·Kφ̇ = 90 φmax/1.5 = 10.5
     (kp_s, kd_s), = spec.fuzzy_equivalents(controller.law_x.law)
     assert kp_s == pytest.approx(-90.0) and kd_s == pytest.approx(90.0 * PHI_MAX / 1.5)
+
+
+def _generated_labels():
+    from antiswing.daemon.fuzzy_design import generate_rules
+    return generate_rules().as_labels()
+
+
+def test_fuzzy_table_that_pushes_the_wrong_way_on_one_side_is_refused():
+    """One-sided slopes: with (PS, ZO) -> NS the law pushes a positive swing the wrong way;
+    its mirror side is still right, so only the combination of slopes shows it."""
+    rules = _generated_labels()
+    rules[4][3] = "NS"
+    with pytest.raises(InputError, match=r"^params: fuzzy .*linearised at zero.*would be unst"):
+        c.make_controller("fuzzy", paper_config(), rules=rules)
+
+
+def test_fuzzy_table_with_an_action_at_rest_is_refused():
+    rules = _generated_labels()
+    rules[3][3] = "PS"
+    with pytest.raises(InputError, match=r"^params\.rules: the rule for \(ZO, ZO\) must be ZO"):
+        c.make_controller("fuzzy", paper_config(), rules=rules)
 
 
 EDGES = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1e-300, -1e-300, 1e-9, 1.0, -1.0,
