@@ -31,6 +31,7 @@ class Status(enum.IntFlag):
     ENABLED = 2
     FAULT = 4
     WATCHDOG = 8       # the driver zeroed a command that was not renewed in time
+    ESTIMATED = 16     # no new measurement for this tick: extrapolated from the last ones
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -132,8 +133,10 @@ class Driver(abc.ABC):
             raise DriverError(f"driver {self.name}: cannot {action} while {self._state.value}")
 
     def _fault(self, reason: str) -> None:
+        # the first reason is the one that explains; what failed after it is a consequence
+        if self._state is not DriverState.FAULT or not self.fault_reason:
+            self.fault_reason = reason
         self._state = DriverState.FAULT
-        self.fault_reason = reason
 
     async def _guard(self, awaitable):
         try:

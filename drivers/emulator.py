@@ -11,6 +11,7 @@ stepping on demand (each Poll advances one period, for tests that must not depen
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import os
 import selectors
@@ -35,6 +36,7 @@ SELECT_EARLY_S = 0.0015  # the selector wakes the board this early; it sleeps th
 TX_BACKLOG_LIMIT = 4096   # bytes the board queues for a host that does not read; then it drops
 REALTIME_PRIORITY = 11    # SCHED_FIFO level: one above the daemon's control thread, as a
                           # board's timer interrupt would preempt the host
+APPLIED_LOG = 100_000     # Commands the board remembers having applied (for audits)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +51,9 @@ class BoardSnapshot:
     rx_errors: int
     last_rx_error: str
     state: np.ndarray                # the plant's exact state
+    commands_applied: int = 0        # valid Commands that set the outputs
+    rx_stale: int = 0                # frames dropped as repeated or overtaken
+    tripped_at: float | None = None  # board time the watchdog last tripped
 
 
 class BoardFirmware:
@@ -65,7 +70,13 @@ class BoardFirmware:
         self.watchdog_tripped = False
         self.dac = (0, 0)
         self.last_command_at = 0.0
-        self.decoder = wire.Decoder()
+        self.tripped_at: float | None = None
+        # every Command applied, as (seq, dac_x, dac_gamma): what a host can audit against
+        # what it sent (a corrupted frame that got through would show up here)
+        self.applied: collections.deque = collections.deque(maxlen=APPLIED_LOG)
+        self.commands_applied = 0
+        # in order: a repeated or overtaken Command (or Enable) is never acted on
+        self.decoder = wire.Decoder(in_order=True)
         self._tx_seq = 0
         self._resolution = np.array([sensors.resolutions[name] for name in CHANNELS])
 
@@ -106,6 +117,8 @@ class BoardFirmware:
             if not self.enabled:
                 return self._nack(seq, msg, wire.NackCode.NOT_ENABLED)
             self.dac, self.last_command_at = (msg.dac_x, msg.dac_gamma), now
+            self.applied.append((seq, msg.dac_x, msg.dac_gamma))
+            self.commands_applied += 1
             return b""   # a command is answered by the next report, not by an ack
         elif isinstance(msg, wire.Poll):
             return self.tick(now) if not self.paced else self.report()
@@ -130,6 +143,14 @@ class BoardFirmware:
         # 1e-9: in step mode `now` is a multiple of the period; rounding must not delay a trip
         if self.enabled and now - self.last_command_at >= self.watchdog_s - 1e-9:
             self.enabled, self.watchdog_tripped, self.dac = False, True, (0, 0)
+            self.tripped_at = now
+
+    def watchdog_deadline(self) -> float | None:
+        """When the watchdog expires unless a Command comes first (None while disabled): a
+        paced board's timer trips it then, not at the next period."""
+        return self.last_command_at + self.watchdog_s if self.enabled else None
+
+    check_watchdog = _watchdog
 
     def counts(self) -> list[int]:
         measured = self.model.measure(np.asarray([self.sensors.measure(self.plant.state)]))[0]
@@ -145,7 +166,8 @@ class BoardFirmware:
     def snapshot(self) -> BoardSnapshot:
         return BoardSnapshot(self.plant.steps, self.plant.time, self.applied_v, self.enabled,
                              self.watchdog_tripped, self.decoder.errors, self.decoder.last_error,
-                             self.plant.state.copy())
+                             self.plant.state.copy(), self.commands_applied,
+                             self.decoder.stale, self.tripped_at)
 
 
 class BoardEmulator:
@@ -243,8 +265,7 @@ class BoardEmulator:
         while True:
             # the selector rounds its time-out up to whole milliseconds: wake early, then sleep
             # the rest precisely, as a board's timer interrupt comes on time
-            timeout = max(0.0, next_tick - self.now() - SELECT_EARLY_S) \
-                if self.firmware.paced else None
+            timeout = self._timeout(next_tick)
             if self._tx:   # a host slow to read: retry the write soon
                 timeout = 0.001 if timeout is None else min(timeout, 0.001)
             for key, _ in selector.select(timeout):
@@ -256,6 +277,7 @@ class BoardEmulator:
                     selector.close()
                     return
             if self.firmware.paced:
+                self._watchdog_if_due(selector)
                 next_tick = self._tick_if_due(next_tick)
             self._flush()
 
@@ -265,6 +287,31 @@ class BoardEmulator:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
             except (AttributeError, OSError):
                 self.realtime = False
+
+    def _timeout(self, next_tick: float) -> float | None:
+        """Until the next period or the watchdog's expiry, less the selector's early wake."""
+        if not self.firmware.paced:
+            return None
+        due = next_tick
+        with self._lock:
+            expiry = self.firmware.watchdog_deadline()
+        if expiry is not None:
+            due = min(due, expiry)
+        return max(0.0, due - self.now() - SELECT_EARLY_S)
+
+    def _watchdog_if_due(self, selector) -> None:
+        """Trip the watchdog at its expiry, as a board's timer would; a Command that arrived
+        while the thread slept toward it renews it instead."""
+        with self._lock:
+            expiry = self.firmware.watchdog_deadline()
+        if expiry is None or expiry - self.now() > SELECT_EARLY_S:
+            return
+        time.sleep(max(0.0, expiry - self.now()))
+        for key, _ in selector.select(0):
+            if key.data == "host":
+                self._receive()
+        with self._lock:
+            self.firmware.check_watchdog(self.now())
 
     def _tick_if_due(self, next_tick: float) -> float:
         """Run the period that is due, if one is; returns the next deadline."""

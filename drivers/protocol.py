@@ -235,14 +235,20 @@ class Decoder:
 
     Nothing corrupted is ever returned. `errors` counts refused stretches of the stream (a frame
     failing its checks, bytes outside any frame), `last_error` says why the latest was refused,
-    `missed` counts frames missing from the peer's sequence numbers."""
+    `missed` counts frames missing from the peer's sequence numbers. With `in_order`, a frame
+    whose seq is not ahead of the last one returned (by 1..127: a repeated frame, or one that
+    was overtaken) is dropped and counted in `stale`: a delayed Command or Enable must never
+    act after a newer frame did. A Hello starts the sequence afresh (a new session: the host
+counts from 0 again), as does `restart()`."""
 
-    def __init__(self) -> None:
+    def __init__(self, in_order: bool = False) -> None:
         self._buf = bytearray()
+        self.in_order = in_order
         self.frames = 0
         self.errors = 0
         self.last_error = ""
         self.missed = 0
+        self.stale = 0
         self._next_seq: int | None = None
         # inside a refused stretch: the bytes up to the next sync belong to it, not counted again
         self._skipping = False
@@ -278,7 +284,9 @@ class Decoder:
                     if end == len(buf):
                         break           # wait for the rest
                     raise _Corrupt(f"truncated frame ({end - 1} byte(s) before the next sync)")
-                frames.append(self._accept(_parse(body)))
+                frame = self._accept(_parse(body))
+                if frame is not None:
+                    frames.append(frame)
             except _Corrupt as exc:
                 self._refuse(str(exc))
                 used = end
@@ -286,13 +294,23 @@ class Decoder:
             del buf[:used]
         return frames
 
-    def _accept(self, frame: Frame) -> Frame:
+    def _accept(self, frame: Frame) -> Frame | None:
+        if isinstance(frame.message, Hello):
+            self._next_seq = None   # a Hello opens a session: its sender counts from anywhere
         if self._next_seq is not None:
-            self.missed += (frame.seq - self._next_seq) % 256
+            gap = (frame.seq - self._next_seq) % 256
+            if gap >= 128 and self.in_order:   # behind the last frame: repeated or overtaken
+                self.stale += 1
+                return None
+            self.missed += gap if gap < 128 else 0
         self._next_seq = (frame.seq + 1) % 256
         self.frames += 1
         return frame
 
+    def restart(self) -> None:
+        """Forget the peer's sequence: the next frame starts it afresh."""
+        self._next_seq = None
+
     def stats(self) -> dict:
         return {"frames": self.frames, "errors": self.errors, "last_error": self.last_error,
-                "missed": self.missed}
+                "missed": self.missed, "stale": self.stale}

@@ -1,14 +1,15 @@
 """The crane on a serial line: the interface board's wire protocol spoken over pyserial-asyncio.
 
 The transport's receive callback decodes the board's frames as they come: reports (the encoders,
-once per board period) and the answers to requests. read() never makes the control tick wait
-for the board when a report it has not returned yet is already here: it returns that one at
-once (the one before the newest after a late tick, so that the next tick finds one waiting too).
-Only when none is here does it wait, at most `sample_timeout_periods` board periods: a silent
-board is a lost link (FAULT), never a stale or repeated sample. With a board that has no clock
-of its own (the emulator's step mode) read() polls it, which advances it one period. The board's
-watchdog is armed on enable; if it ever trips, or the board drops its amplifiers, the driver
-faults: the operator re-enables. docs/wire_protocol.md says why not poll-on-demand.
+once per board period) and the answers to requests. Nothing the control tick calls waits for a
+paced board: read() returns a report it has not returned yet when one is here, and otherwise an
+estimate from the last two (drivers/report_buffer.py: the read phase is re-acquired after any
+lost, late or corrupted report); `sample_timeout_periods` periods without a new report is a lost
+link (FAULT). enable() and safe_stop() send their request and return; the answer is checked as
+it comes (a missing Enable ack faults at a later read, a Disable the board's reports contradict
+is sent again, and the board's watchdog stops the crane whatever the host does). With a board
+that has no clock of its own (the emulator's step mode) read() polls it, which advances it one
+period. docs/wire_protocol.md says why not poll-on-demand.
 """
 
 from __future__ import annotations
@@ -16,17 +17,18 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import dataclasses
 import errno
 import itertools
 import logging
 import os
-import statistics
 
 import serial
 import serial_asyncio_fast
 
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import Driver, DriverState, Sample, Status
+from antiswing.drivers.report_buffer import Received, ReportBuffer
 from antiswing.errors import ConfigError, DriverError, ProtocolError
 from antiswing.sim.params import CraneConfig, default_config
 from antiswing.sim.sensors import encoder_resolutions
@@ -35,7 +37,12 @@ log = logging.getLogger("antiswing.drivers.serial")
 
 DEFAULT_BAUDRATE = 250_000     # a 37-byte report at 100 Hz uses 15 % of it
 REPLY_TIMEOUT_S = 0.25
-BEHIND_MARGIN_PERIODS = 0.05  # see SerialDriver._take
+# Three periods without a new report is a lost link. Two would fault on two reports lost in a
+# row, once every ~100 s at 1 % loss; three happens once per ~28 h at 1 % loss, and still
+# reports a silent board within 30-40 ms, before its own watchdog (50 ms) acts.
+LINK_LOST_PERIODS = 3.0
+ENABLE_RETRY_PERIODS = 3       # an Enable unanswered this long is sent again (lost on the way)
+SENT_LOG = 100_000             # Commands remembered as (seq, dac_x, dac_gamma), for audits
 
 
 def _open_failure(exc: Exception) -> str:
@@ -73,12 +80,25 @@ class _BoardLink(asyncio.Protocol):
                           f"{exc or 'the device closed the link'}")
 
 
+@dataclasses.dataclass
+class _Enabling:
+    futures: list        # one per Enable sent
+    deadline: float      # no Ack by then: FAULT
+    sent_at: float       # the latest Enable
+
+
+def _retrieve(future: asyncio.Future) -> None:
+    """A request nobody awaits may fail (a Nack, a link lost): its error is read elsewhere."""
+    if not future.cancelled():
+        future.exception()
+
+
 class SerialDriver(Driver):
     name = "serial"
 
     def __init__(self, config: CraneConfig | None = None, *, device: str,
                  baudrate: int = DEFAULT_BAUDRATE, watchdog_ms: int = 50,
-                 sample_timeout_periods: float = 3.0,
+                 sample_timeout_periods: float = LINK_LOST_PERIODS,
                  reply_timeout_s: float = REPLY_TIMEOUT_S) -> None:
         super().__init__()
         if not isinstance(device, str) or not device:
@@ -94,11 +114,13 @@ class SerialDriver(Driver):
         self.device, self.baudrate, self.watchdog_ms = device, baudrate, watchdog_ms
         self.sample_timeout_periods, self.reply_timeout_s = sample_timeout_periods, reply_timeout_s
         self.info: wire.Info | None = None
-        self.decoder = wire.Decoder()
+        self.period_s = 0.01   # until the board's Info says
+        self.decoder = wire.Decoder(in_order=True)
         self.nacks = 0
-        self.last_report: wire.Report | None = None
-        self.read_waits = 0     # reads that had to wait for a report: none new was here
-        self.read_behind = 0    # reads that returned the report before the newest (see _take)
+        self.read_waits = 0      # reads that waited for a report (polls; a first report)
+        self.disable_resent = 0  # Disables sent again: the board's reports still showed it on
+        # every Command sent, as (seq, dac_x, dac_gamma): to audit what the board applied
+        self.sent_commands: collections.deque = collections.deque(maxlen=SENT_LOG)
         self._reset_link()
 
     def _reset_link(self) -> None:
@@ -107,19 +129,17 @@ class SerialDriver(Driver):
         self._lost = ""
         self._seq = itertools.count()
         self._pending: dict[int, asyncio.Future] = {}
-        self._reports = 0        # reports received on this link
-        self._previous_report: wire.Report | None = None   # the one before last_report
-        self._last_at = 0.0      # event-loop time last_report arrived
-        # its age when punctual reads took it: the caller's phase against the board
-        self._punctual_ages: collections.deque[float] = collections.deque(maxlen=15)
-        self._returned = 0       # of which read() has returned up to here
-        self._armed_after = None  # reports after this index must show the amplifiers on
+        self.buffer = ReportBuffer(self.period_s)
+        self._armed_after = None   # reports numbered above this must show the amplifiers on
+        self._enabling: _Enabling | None = None   # an Enable awaiting its Ack
+        self._disabling: asyncio.Future | None = None
+        self._disable_at: int | None = None   # reports received when the last Disable went
         self._report_event = asyncio.Event()
 
     # --- link ----------------------------------------------------------------------------------
     async def _open(self) -> None:
         self._reset_link()
-        self.decoder = wire.Decoder()
+        self.decoder = wire.Decoder(in_order=True)
         try:
             self._writer, self._link = await serial_asyncio_fast.create_serial_connection(
                 asyncio.get_running_loop(), lambda: _BoardLink(self), self.device,
@@ -151,22 +171,18 @@ class SerialDriver(Driver):
                                 f"{info.edges_per_line} edges per encoder line")
         self.info = info
         self.period_s = info.period_us / 1e6
+        self.buffer = ReportBuffer(self.period_s)
         self.resolutions = encoder_resolutions(info.edges_per_line)
         await self._request(wire.Disable())
         if info.flags & wire.INFO_PACED:
-            await self._align()
-
-    async def _align(self) -> None:
-        """Return half a period after a report: a caller that starts ticking now (the daemon
-        does) reads midway between two reports, as far as can be from the jitter of both. A
-        first read that had to wait would take the report of the tick after it instead, and
-        so would every read after it."""
-        await self._wait_for_report()
-        loop = asyncio.get_running_loop()
-        await asyncio.sleep(max(0.0, self._last_at + self.period_s / 2 - loop.time()))
+            await self._wait_for_report()   # a read always has a report to start from
 
     async def _close(self) -> None:
         if self._writer is not None:
+            if self._disabling is not None and not self._lost:
+                # closing is not a tick: the board has a moment to confirm the Disable
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(asyncio.shield(self._disabling), self.reply_timeout_s)
             self._writer.close()
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(asyncio.shield(self._link.closed), 1.0)
@@ -187,10 +203,9 @@ class SerialDriver(Driver):
     def _dispatch(self, frame: wire.Frame) -> None:
         msg = frame.message
         if isinstance(msg, wire.Report):
-            self._previous_report, self.last_report = self.last_report, msg
-            self._last_at = asyncio.get_running_loop().time()
-            self._reports += 1
-            self._report_event.set()
+            if self.buffer.add(msg, asyncio.get_running_loop().time()):
+                self._report_event.set()
+                self._confirm_disabled(msg)
             return
         future = self._pending.pop(getattr(msg, "reply_to", -1), None)
         if isinstance(msg, wire.Nack):
@@ -200,20 +215,46 @@ class SerialDriver(Driver):
             log.warning("%s", reason)
             if future is not None and not future.done():
                 future.set_exception(ProtocolError(f"driver serial: {reason}"))
-        elif future is not None and not future.done():
+            return
+        if future is not None and not future.done():
             future.set_result(msg)
+        if self._enabling is not None and future in self._enabling.futures:
+            # frames are handled in the order they arrive: every report from now on was
+            # sampled after the board switched the amplifiers on
+            self._armed_after = self.buffer.received
+
+    def _confirm_disabled(self, report: wire.Report) -> None:
+        """Two reports after a Disable that still show the amplifiers on: it was lost on the
+        way (or its Ack was): send it again. Nothing here waits."""
+        if self._disable_at is None or self.state is DriverState.ENABLED or self._lost:
+            return
+        if not report.status & wire.STATUS_ENABLED:
+            self._disable_at = None
+        elif self.buffer.received - self._disable_at >= 2:
+            self.disable_resent += 1
+            self._send_disable()
 
     def _send(self, message: wire.Message) -> int:
         if self._lost:
             raise DriverError(self._lost)
-        if self._writer is None or self._writer.is_closing():
+        if self._writer is None:
             raise DriverError(f"driver serial: the link to {self.device} is closed")
+        if self._writer.is_closing():   # closed under us: a write failed (connection_lost next)
+            raise DriverError(f"driver serial: link to {self.device} lost: the device failed")
         seq = next(self._seq) % 256
         self._writer.write(wire.encode(message, seq))
         return seq
 
+    def _post(self, message: wire.Message) -> asyncio.Future:
+        """Send a request whose answer nobody waits for here: the future resolves with it."""
+        future = asyncio.get_running_loop().create_future()
+        future.add_done_callback(_retrieve)
+        self._pending[self._send(message)] = future
+        return future
+
     async def _request(self, message: wire.Message, expect: type = wire.Ack) -> wire.Message:
-        """Send a request and wait for the board's answer to it, of type `expect`."""
+        """Send a request and wait for the board's answer to it, of type `expect` (opening
+        only: never from a tick)."""
         future = asyncio.get_running_loop().create_future()
         seq = self._send(message)
         self._pending[seq] = future
@@ -228,44 +269,98 @@ class SerialDriver(Driver):
                                 f"{reply.TYPE.name}, expected {expect.TYPE.name}")
         return reply
 
+    def _send_disable(self) -> None:
+        self._disable_at = self.buffer.received
+        self._disabling = self._post(wire.Disable())
+
     # --- lifecycle hooks -----------------------------------------------------------------------
     async def _enable(self) -> None:
-        await self._request(wire.Enable(self.watchdog_ms))
-        # frames are handled in the order they arrive: every report from now on was sampled
-        # after the board switched the amplifiers on
-        self._armed_after = self._reports
+        """Send Enable and return: its Ack arms the report checks when it comes; reads send it
+        again while none came (a frame lost on the way); a refusal, or no Ack within
+        `reply_timeout_s`, faults the next read."""
+        self._disable_at = self._armed_after = None
+        now = asyncio.get_running_loop().time()
+        self._enabling = _Enabling([], now + self.reply_timeout_s, now)
+        self._send_enable()
+
+    def _send_enable(self) -> None:
+        self._enabling.futures.append(self._post(wire.Enable(self.watchdog_ms)))
+        self._enabling.sent_at = asyncio.get_running_loop().time()
 
     async def _safe_stop(self) -> None:
-        self._armed_after = None
-        if self._lost or self._writer is None:
-            return   # the board's own watchdog has already stopped the crane
-        await self._request(wire.Disable())
+        """Send Disable and return: the tick never waits for its Ack (a Disable the reports
+        contradict is sent again; the board's watchdog stops the crane in any case)."""
+        self._armed_after = self._enabling = None
+        if self._lost or self._writer is None or self._writer.is_closing():
+            return   # nothing to send it on: the board's own watchdog stops the crane
+        self._send_disable()
+
+    async def reset_fault(self) -> None:
+        """Leave FAULT. A link that is still open (a board that went silent, a watchdog that
+        tripped) is kept and nothing waits for the board: a Hello restarts the board's view of
+        the host's sequence, and the next read faults again if the board is still silent. A
+        link that was lost is reopened (Driver.reset_fault)."""
+        if self.state is not DriverState.FAULT:
+            return
+        if self._lost or self._writer is None or self._writer.is_closing():
+            await super().reset_fault()
+            return
+        self.decoder.restart()
+        self._post(wire.Hello())
+        self._state, self.fault_reason = DriverState.OPEN, ""
 
     # --- I/O -------------------------------------------------------------------------------------
     async def _read(self) -> Sample:
+        if self._lost:
+            raise DriverError(self._lost)
+        self._check_enable()
         if not self.info.flags & wire.INFO_PACED:
-            self._send(wire.Poll())
-        report = await self._next_report()
-        self._check_board(report)
-        flags = self.status()
-        if report.status & wire.STATUS_WATCHDOG:
-            flags |= Status.WATCHDOG
-        res = self.resolutions
-        return Sample(report.tick * self.period_s, report.x * res["x"],
-                      report.gamma * res["gamma"], report.phi * res["phi"],
-                      report.theta * res["theta"], self.config.crane.cable_length_m, flags)
-
-    async def _next_report(self) -> wire.Report:
-        punctual = True
-        if self._reports == self._returned and not self._lost:
+            return await self._polled_sample()
+        if not self.buffer.has_new():
             await self._drain()
-        if self._reports == self._returned and not self._lost:
+        if self._lost:
+            raise DriverError(self._lost)
+        now = asyncio.get_running_loop().time()
+        got = self.buffer.take(now)
+        if got is not None:
+            return self._report_sample(got)
+        silent = self.buffer.silent_for(now)
+        if silent > self.sample_timeout_periods * self.period_s:
+            raise DriverError(f"driver serial: no report from the board on {self.device} for "
+                              f"{silent * 1000:.0f} ms, more than "
+                              f"{self.sample_timeout_periods:g} periods: link lost")
+        t, counts = self.buffer.estimate(now)
+        return self._sample(t, counts, self.buffer.newest.report.status, Status.ESTIMATED)
+
+    async def _polled_sample(self) -> Sample:
+        """A board without a clock: each Poll advances it one period and answers a report."""
+        self._send(wire.Poll())
+        if not self.buffer.has_new():
             self.read_waits += 1
-            punctual = False
             await self._wait_for_report()
         if self._lost:
             raise DriverError(self._lost)
-        return self._take(punctual)
+        return self._report_sample(self.buffer.take(asyncio.get_running_loop().time(),
+                                                    paced=False))
+
+    def _check_enable(self) -> None:
+        enabling = self._enabling
+        if enabling is None:
+            return
+        answered = [f for f in enabling.futures if f.done()]
+        refused = [f.exception() for f in answered if f.exception() is not None]
+        now = asyncio.get_running_loop().time()
+        if refused and len(refused) == len(answered):
+            self._enabling = None
+            raise DriverError(f"driver serial: enable failed: {refused[0]}")
+        if answered:
+            self._enabling = None
+        elif now > enabling.deadline:
+            self._enabling = None
+            raise DriverError(f"driver serial: the board did not acknowledge ENABLE within "
+                              f"{self.reply_timeout_s * 1000:g} ms")
+        elif now - enabling.sent_at >= ENABLE_RETRY_PERIODS * self.period_s:
+            self._send_enable()
 
     async def _drain(self) -> None:
         """Let the transport decode bytes the OS already holds: a report that came while the
@@ -275,54 +370,52 @@ class SerialDriver(Driver):
                 pending = self._writer.serial.in_waiting
             except (serial.SerialException, OSError, AttributeError):
                 return   # a link going down: connection_lost says why
-            if self._reports != self._returned or not pending:
+            if self.buffer.has_new() or not pending:
                 return
             await asyncio.sleep(0)
 
     async def _wait_for_report(self) -> None:
+        """Until a report not returned yet is here: at opening and for a stepping board."""
         timeout = self.sample_timeout_periods * self.period_s
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
-        while self._reports == self._returned and not self._lost:
+        while not self.buffer.has_new() and not self._lost:
             self._report_event.clear()
             try:
                 await asyncio.wait_for(self._report_event.wait(), deadline - loop.time())
             except asyncio.TimeoutError:
-                raise DriverError(f"driver serial: no sample from the board on {self.device} "
+                raise DriverError(f"driver serial: no report from the board on {self.device} "
                                   f"within {timeout * 1000:g} ms (link lost?)") from None
 
-    def _take(self, punctual: bool) -> wire.Report:
-        """The newest report, or the one before it when a late read finds both new and the
-        newest younger than a punctual read finds it: a late tick that took the newest would
-        leave nothing new for the next, punctual one, which would wait for the board, and so
-        every tick after it. Taking one period older data once keeps every later tick from
-        waiting. The margin keeps the board's jitter from making it a habit; the median keeps
-        one odd read from changing what "punctual" means."""
-        new = self._reports - self._returned
-        age = asyncio.get_running_loop().time() - self._last_at
-        if new == 1 and punctual:
-            self._punctual_ages.append(age)
-        if new >= 2 and self.info.flags & wire.INFO_PACED and self._punctual_ages \
-                and age < statistics.median(self._punctual_ages) \
-                - BEHIND_MARGIN_PERIODS * self.period_s:
-            self.read_behind += 1
-            self._returned = self._reports - 1
-            return self._previous_report
-        self._returned = self._reports
-        return self.last_report
+    def _report_sample(self, got: Received) -> Sample:
+        self._check_board(got)
+        report = got.report
+        return self._sample(got.tick * self.period_s,
+                            (report.x, report.gamma, report.phi, report.theta), report.status)
 
-    def _check_board(self, report: wire.Report) -> None:
+    def _sample(self, t: float, counts, board_status: int, extra: Status = Status(0)) -> Sample:
+        flags = self.status() | extra
+        if board_status & wire.STATUS_WATCHDOG:
+            flags |= Status.WATCHDOG
+        res = self.resolutions
+        x, gamma, phi, theta = counts
+        return Sample(t, x * res["x"], gamma * res["gamma"], phi * res["phi"],
+                      theta * res["theta"], self.config.crane.cable_length_m, flags)
+
+    def _check_board(self, got: Received) -> None:
         if self.state is not DriverState.ENABLED or self._armed_after is None \
-                or self._returned <= self._armed_after:
+                or got.number <= self._armed_after:
             return
-        if report.status & wire.STATUS_WATCHDOG:
+        if got.report.status & wire.STATUS_WATCHDOG:
             raise DriverError(f"driver serial: the board's watchdog tripped (no command within "
                               f"{self.watchdog_ms} ms): amplifiers off until re-enabled")
-        if not report.status & wire.STATUS_ENABLED:
+        if not got.report.status & wire.STATUS_ENABLED:
             raise DriverError("driver serial: the board switched its amplifiers off")
 
     async def _write(self, u_x: float, u_gamma: float) -> None:
-        self._send(wire.Command(wire.volts_to_dac(u_x), wire.volts_to_dac(u_gamma)))
+        dac = (wire.volts_to_dac(u_x), wire.volts_to_dac(u_gamma))
+        seq = self._send(wire.Command(*dac))
+        self.sent_commands.append((seq, *dac))
 
     # --- diagnostics -----------------------------------------------------------------------------
     def reconfigure(self, config: CraneConfig) -> None:
@@ -333,14 +426,25 @@ class SerialDriver(Driver):
         self.config = config
 
     @property
+    def last_report(self) -> wire.Report | None:
+        newest = self.buffer.newest
+        return newest.report if newest else None
+
+    @property
     def last_report_at(self) -> float:
         """When the newest report arrived, on the monotonic clock (the event loop's time)."""
-        return self._last_at
+        newest = self.buffer.newest
+        return newest.arrived_at if newest else 0.0
+
+    @property
+    def read_behind(self) -> int:
+        return self.buffer.behind
 
     def link_stats(self) -> dict:
-        """Frames decoded and refused on the host side, and what the board last reported."""
+        """Frames decoded and refused on the host side, how reads went, what the board said."""
         board = self.last_report
         return {**self.decoder.stats(), "nacks": self.nacks, "read_waits": self.read_waits,
-                "read_behind": self.read_behind,
+                "read_behind": self.buffer.behind, "read_estimated": self.buffer.estimated,
+                "reports_stale": self.buffer.stale, "disable_resent": self.disable_resent,
                 "board_rx_errors": board.rx_errors if board else None,
                 "board_status": board.status if board else None}

@@ -187,25 +187,31 @@ class ScriptedBoard:
         os.close(self.slave)
 
 
-def test_a_board_that_goes_silent_faults_the_driver_after_three_periods():
+def test_a_board_that_goes_silent_is_estimated_twice_then_faults_the_driver():
     board = ScriptedBoard(reports=1)
 
     async def scenario():
         driver = SerialDriver(default_config(), device=board.device)
         await driver.open()
-        await driver.read()
-        started = time.monotonic()
-        with pytest.raises(DriverError, match="no sample from the board .* within 30 ms"):
-            await driver.read()
-        waited = time.monotonic() - started
+        samples = [await driver.read()]
+        with pytest.raises(DriverError, match="no report from the board .* more than 3 periods"):
+            for _ in range(10):                  # ticks, as the daemon's loop reads
+                await asyncio.sleep(0.01)
+                samples.append(await driver.read())
+        stats = driver.link_stats()
         await driver.close()
-        return waited, driver
+        return samples, stats, driver
 
     try:
-        waited, driver = run(scenario())
+        samples, stats, driver = run(scenario())
     finally:
         board.close()
-    assert waited >= 0.029
+    # the reads in between neither waited nor repeated the report: estimates, flagged so
+    assert [bool(s.flags & Status.ESTIMATED) for s in samples] == [False] + [True] * (
+        len(samples) - 1)
+    assert 2 <= len(samples) - 1 <= 3 and stats["read_waits"] == 0
+    assert all(b.t > a.t for a, b in zip(samples, samples[1:]))
+    assert driver.state is DriverState.CLOSED and "no report" in driver.fault_reason
 
 
 def test_a_device_without_a_board_is_refused_naming_the_device():
@@ -346,6 +352,7 @@ def test_the_board_emulator_command_serves_a_driver_until_killed():
             os.kill(proc.pid, signal.SIGKILL)
             with pytest.raises(DriverError, match="lost"):
                 for _ in range(100):
+                    await asyncio.sleep(0.01)    # ticks, as the daemon's loop reads
                     await driver.read()
             return sample, driver.state
 
@@ -405,7 +412,9 @@ def test_reads_paced_at_a_random_phase_against_the_board_never_wait_for_it():
             await clock.wait_until(start + k * 0.01)
             # as the daemon's loop does: deadlines already missed are skipped, not burst through
             k = max(k + 1, int((time.perf_counter() - start) / 0.01) + 1)
-            ticks.append(round((await driver.read()).t / 0.01))
+            sample = await driver.read()
+            if not sample.flags & Status.ESTIMATED:
+                ticks.append(round(sample.t / 0.01))
             await driver.write(0.0, 0.0)
         stats = driver.link_stats()
         await driver.close()
@@ -413,8 +422,9 @@ def test_reads_paced_at_a_random_phase_against_the_board_never_wait_for_it():
 
     with BoardEmulator(paced=True) as emulator:
         steps, stats = run(scenario(emulator))
+    assert stats["read_waits"] == 0, f"phase {phase * 1e3:.2f} ms"
     # a shared machine may delay the board or this loop by a period now and then: a few
-    assert stats["read_waits"] <= 4, f"phase {phase * 1e3:.2f} ms"
+    assert stats["read_estimated"] <= 4, f"phase {phase * 1e3:.2f} ms"
     assert (steps >= 1).all() and np.sum(steps != 1) <= 8, f"phase {phase * 1e3:.2f} ms"
 
 
