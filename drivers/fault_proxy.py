@@ -25,6 +25,8 @@ import tty
 from antiswing.drivers import protocol as wire
 from antiswing.errors import DriverError
 
+REALTIME_PRIORITY = 12   # above the board emulator (11) and the daemon's control thread (10)
+
 
 @dataclasses.dataclass
 class Faults:
@@ -136,8 +138,12 @@ class FaultProxy:
     """A pty for the host, forwarding to and from the board's device with faults; a context
     manager. `to_host` and `to_board` are the two directions' Faults, `stats` their counts."""
 
-    def __init__(self, board_device: str, *, seed: int | None = None) -> None:
+    def __init__(self, board_device: str, *, seed: int | None = None,
+                 realtime: bool = False) -> None:
         self.board_device = board_device
+        # a wire is not scheduled: where permitted, the forwarding thread runs SCHED_FIFO above
+        # the board and the host, so that only the faults asked for delay a frame
+        self.realtime = realtime
         rng = random.Random(seed)
         self._dirs = {"to_host": _Direction(Faults(), random.Random(rng.random())),
                       "to_board": _Direction(Faults(), random.Random(rng.random()))}
@@ -194,6 +200,11 @@ class FaultProxy:
 
     # --- the forwarding thread ---------------------------------------------------------------
     def _run(self) -> None:
+        if self.realtime:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            except (AttributeError, OSError):
+                self.realtime = False
         fds = self._fds
         # bytes read from `source` go through direction `name` and out to `sink`
         routes = {fds["host"]: ("to_board", fds["board"]), fds["board"]: ("to_host", fds["host"])}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import threading
@@ -33,6 +34,9 @@ def register(subparsers) -> None:
                              "Enable sets the one in force)")
     parser.add_argument("--step", action="store_true",
                         help="no clock of its own: each Poll advances the board one period")
+    parser.add_argument("--audit", metavar="FILE.json",
+                        help="on exit, write what the board received and applied: every "
+                             "Command applied as [seq, dac_x, dac_gamma], refused frames")
     parser.set_defaults(func=run)
 
 
@@ -61,4 +65,18 @@ def run(args) -> int:
             pass
     finally:
         emulator.stop()
+        if args.audit:
+            write_audit(args.audit, emulator.firmware)
     return 0
+
+
+def write_audit(path: str, firmware) -> None:
+    """What the board did, for a host to compare with what it sent."""
+    snapshot = firmware.snapshot()
+    document = {"commands_applied": snapshot.commands_applied,
+                "applied": [list(entry) for entry in firmware.applied],
+                "rx_errors": snapshot.rx_errors, "rx_stale": snapshot.rx_stale,
+                "last_rx_error": snapshot.last_rx_error,
+                "watchdog_tripped": snapshot.watchdog_tripped}
+    with open(path, "w", encoding="utf-8") as out:
+        json.dump(document, out)
