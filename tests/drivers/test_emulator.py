@@ -209,3 +209,40 @@ def test_board_emulator_command_refuses_bad_options(argv, status, message, capsy
     assert main(["board-emulator", *argv]) == status
     captured = capsys.readouterr()
     assert message in captured.err and captured.out == ""
+
+
+def test_the_board_applies_commands_in_order_only_and_logs_each_one():
+    host = Host()
+    host.send(wire.Enable(50))
+    fresh = wire.encode(wire.Command(2000, 0), seq=5)
+    overtaken = wire.encode(wire.Command(-9000, 0), seq=4)
+    assert host.send(None, raw=fresh) == [] and host.send(None, raw=fresh) == []
+    assert host.send(None, raw=overtaken) == []
+    host.seq = 6
+    assert host.poll().dac_x == 2000                      # neither the repeat nor the old one
+    snapshot = host.board.snapshot()
+    assert list(host.board.applied) == [(5, 2000, 0)] and snapshot.commands_applied == 1
+    assert snapshot.rx_stale == 2
+
+
+def test_a_delayed_enable_never_switches_the_amplifiers_back_on():
+    host = Host()
+    late_enable = wire.encode(wire.Enable(50), seq=10)
+    host.send(None, raw=wire.encode(wire.Enable(50), seq=9))
+    host.send(None, raw=wire.encode(wire.Disable(), seq=11))
+    assert host.send(None, raw=late_enable) == []        # overtaken by the Disable: dropped
+    assert not host.board.enabled and host.board.snapshot().rx_stale == 1
+
+
+def test_a_paced_board_trips_its_watchdog_at_expiry_not_at_the_next_period(paced_board):
+    emulator, fd = paced_board
+    decoder = wire.Decoder()
+    read_frames(fd, decoder, 0.013)   # somewhere inside a period
+    os.write(fd, wire.encode(wire.Enable(25), 0) + wire.encode(wire.Command(16000, 0), 1))
+    deadline = time.monotonic() + 5.0
+    while not emulator.snapshot().watchdog_tripped and time.monotonic() < deadline:
+        read_frames(fd, decoder, 0.005)
+    snapshot = emulator.snapshot()
+    # on the board's own clock: 25 ms after the Command, whatever the period's phase
+    assert snapshot.tripped_at - emulator.firmware.last_command_at == pytest.approx(0.025,
+                                                                                 abs=0.002)

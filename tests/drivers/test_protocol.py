@@ -165,3 +165,16 @@ def test_encoding_a_field_out_of_range_names_the_message():
         wire.encode(wire.Command(40000, 0), seq=0)
     with pytest.raises(ProtocolError, match="sequence number must be 0..255"):
         wire.encode(wire.Poll(), seq=256)
+
+
+def test_in_order_decoding_drops_repeated_and_overtaken_frames_and_a_hello_restarts_it():
+    seqs = [10, 11, 11, 9, 12, 200, 3]
+    stream = b"".join(wire.encode(wire.Command(s, 0), s) for s in seqs)
+    decoder = wire.Decoder(in_order=True)
+    assert [f.seq for f in decoder.feed(stream)] == [10, 11, 12]   # 200 is 188 behind 12...
+    assert decoder.stale == 4 and decoder.missed == 0
+    # ... and a new session's Hello, from any seq, starts the sequence afresh
+    assert [f.seq for f in decoder.feed(wire.encode(wire.Hello(), 0)
+                                        + wire.encode(wire.Poll(), 1))] == [0, 1]
+    plain = wire.Decoder()
+    assert [f.seq for f in plain.feed(stream)] == seqs and plain.missed == 2 + 58

@@ -231,3 +231,39 @@ def test_when_the_link_returns_the_crane_stays_stopped_until_enabled_again():
     # stopped by the watchdog, or by the Disable sent again once the reports came back
     assert not stopped.enabled and stopped.applied_v == (0.0, 0.0)
     assert error_after is None and running.enabled and not running.watchdog_tripped
+
+
+def test_the_daemon_publishes_the_fault_within_the_ticks_of_three_periods_and_keeps_beating(
+        tmp_path):
+    from antiswing.daemon.service import CraneService
+
+    with proxied_board() as (board, proxy):
+        driver = SerialDriver(default_config(), device=proxy.device, watchdog_ms=1000)
+        service = CraneService(driver, default_config(), tmp_path, clock=RealClock())
+        frames, publish = [], service.telemetry.publish
+        service.telemetry.publish = lambda frame: (frames.append(
+            (service.loop.tick, frame["flags"])), publish(frame))
+
+        async def scenario():
+            task = asyncio.create_task(service.run(max_ticks=160))
+            while service.loop.tick < 5:
+                await asyncio.sleep(0.001)
+            await service.call(service.cmd_enable)
+            while service.loop.tick < 60:
+                await asyncio.sleep(0.001)
+            silenced = service.loop.tick
+            proxy.to_host.silent = proxy.to_board.silent = True
+            await task
+            return silenced
+
+        silenced = asyncio.run(scenario())
+    first = next(tick for tick, flags in frames if flags & Status.FAULT)
+    # three periods without a report and the phase of the ticks: at most five ticks, and the
+    # fault frame comes in the tick that saw it (no waiting for the board's Disable ack)
+    assert first - silenced <= 5
+    assert all(flags & Status.ESTIMATED for tick, flags in frames if silenced < tick < first)
+    assert sum(tick > first for tick, _ in frames) >= 80          # the loop kept beating
+    # a safe stop that waited for the silent board's Disable ack cost 25 ticks here
+    assert service.loop.missed_ticks <= 5
+    assert driver.fault_reason.startswith("driver serial: no report")
+    assert service.status()["driver"]["fault"] == driver.fault_reason
