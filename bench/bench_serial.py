@@ -4,7 +4,8 @@ Two measurements, both against `antiswing board-emulator` (its own process, as a
 device: it shares no GIL with the host) paced at 100 Hz by its own clock on a real pty:
 1. read() latency: a loop paced like the daemon's (absolute deadlines, RealClock) at a random
    phase against the board calls read() and write() each tick; prints the median and p99 of
-   read(), how often it had to wait for a report, and how the board's ticks advanced.
+   read(), how often it had to wait for a report or estimate one (none came in time), and how
+   the board's ticks advanced.
 2. the daemon's own loop (CraneService, RealClock, PD controller holding the crane), once with
    the serial driver and once with the sim driver in the same run: per-tick compute time
    (mean, p99, max), overruns, and the serial/sim ratios (target: compute p99 far below the
@@ -28,6 +29,7 @@ import numpy as np
 
 from antiswing.daemon.loop import RealClock
 from antiswing.daemon.service import CraneService
+from antiswing.drivers.base import Status
 from antiswing.drivers.serial import SerialDriver
 from antiswing.drivers.sim import SimDriver
 from antiswing.sim.params import default_config
@@ -54,13 +56,15 @@ async def read_latencies(device: str, ticks: int, phase_s: float) -> dict:
         began = time.perf_counter()
         sample = await driver.read()
         latencies.append(time.perf_counter() - began)
-        board_ticks.append(round(sample.t / PERIOD))
+        if not sample.flags & Status.ESTIMATED:
+            board_ticks.append(round(sample.t / PERIOD))
         await driver.write(0.0, 0.0)
     stats = driver.link_stats()
     await driver.close()
     steps = np.diff(board_ticks)
     return {"latency": np.array(latencies), "waits": stats["read_waits"],
-            "behind": stats["read_behind"], "steps_not_one": int(np.sum(steps != 1))}
+            "behind": stats["read_behind"], "estimated": stats["read_estimated"],
+            "steps_not_one": int(np.sum(steps != 1))}
 
 
 def daemon_compute(driver, seconds: float) -> dict:
@@ -116,6 +120,7 @@ def main() -> None:
             print(f"   phase {phase * 1e3:5.2f} ms: read median {ms(r['latency'], 50):.3f} ms, "
                   f"p99 {ms(r['latency'], 99):.3f} ms, max {r['latency'].max() * 1e3:.3f} ms; "
                   f"waited {r['waits']}/{ticks}, took the older of two {r['behind']}, "
+                  f"estimated {r['estimated']}, "
                   f"board-tick steps != 1: {r['steps_not_one']}")
 
     print(f"2. daemon loop compute per tick, {args.seconds:g} s each")
@@ -128,7 +133,8 @@ def main() -> None:
               f"max {c['max']:.3f} ms; overruns {s['overruns']}, missed {s['missed_ticks']}")
     link = serial["link"]
     print(f"   serial reads that waited for the board: {link['read_waits']}, "
-          f"took the older of two: {link['read_behind']}; fault: {link['fault'] or 'none'}")
+          f"took the older of two: {link['read_behind']}, estimated: {link['read_estimated']}; "
+          f"fault: {link['fault'] or 'none'}")
     sc, mc = serial["compute_ms"], sim["compute_ms"]
     print(f"   serial/sim: mean x{sc['mean'] / mc['mean']:.2f}, p99 x{sc['p99'] / mc['p99']:.2f}"
           f" (serial p99 = {sc['p99'] / (PERIOD * 1e3) * 100:.1f} % of the period)")
