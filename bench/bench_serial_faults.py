@@ -1,9 +1,10 @@
 """Benchmark: the serial link under faults, through the fault-injecting pty proxy.
 
 Three measurements, each against the board emulator on real pseudo-terminals:
-1. corrupted, lost, repeated and delayed frames: the daemon's loop (CraneService, RealClock,
-   maneuvers back and forth) on `antiswing board-emulator --audit` (its own process) through a
-   FaultProxy, per fault setting: frames refused by host and board, reads estimated, reads that
+1. corrupted, lost, repeated and delayed frames: the daemon's loop (CraneService in its control
+   thread, RealClock, maneuvers back and forth) on `antiswing board-emulator --audit` through a
+   fault proxy (each in its own process, as a board and a cable share no GIL with the host),
+   per fault setting: frames refused by host and board, reads estimated, reads that
    waited, overruns, faults, and Commands the board applied that the host did not send (the
    board's audit against the driver's log; target 0). Baseline: the same run with no faults.
 2. a board that goes silent (both directions cut at a random instant) under the same loop:
@@ -38,7 +39,7 @@ from antiswing.daemon.loop import RealClock
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.emulator import BoardEmulator
-from antiswing.drivers.fault_proxy import FaultProxy
+from antiswing.drivers.fault_proxy import ProxyProcess
 from antiswing.drivers.serial import SerialDriver
 from antiswing.drivers import protocol as wire
 from antiswing.sim.params import default_config
@@ -131,13 +132,10 @@ def daemon_loop(driver: SerialDriver, data_dir: Path):
 def run_setting(faults: dict, seconds: float, seed: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         audit = Path(tmp) / "audit.json"
-        with emulator_process(audit) as device, \
-                FaultProxy(device, seed=seed, realtime=True) as proxy:
+        with emulator_process(audit) as device, ProxyProcess(device, seed=seed) as proxy:
             driver = SerialDriver(default_config(), device=proxy.device)
             with daemon_loop(driver, Path(tmp) / "data") as service:
-                for direction in (proxy.to_host, proxy.to_board):
-                    for name, value in faults.items():
-                        setattr(direction, name, value)
+                proxy.set("both", **faults)
                 call(service, service.loop.reset_stats)
                 faults_seen = maneuvering(service, time.monotonic() + seconds)
                 stats, loop = driver.link_stats(), service.loop.stats()
@@ -167,12 +165,12 @@ def report_settings(args) -> None:
 def one_silence(service, proxy, frames, rng) -> dict:
     time.sleep(rng.uniform(0.5, 0.5 + PERIOD))          # mid-maneuver, at a random phase
     cut = time.monotonic()
-    proxy.to_host.silent = proxy.to_board.silent = True
+    proxy.set("both", silent=True)
     while service.driver.state is not DriverState.FAULT and time.monotonic() < cut + 2:
         time.sleep(0.001)
     time.sleep(0.05)
     first = next((t for t, flags in list(frames) if t > cut and flags & Status.FAULT), None)
-    proxy.to_host.silent = proxy.to_board.silent = False
+    proxy.set("both", silent=False)
     time.sleep(1.0)                                     # the link is back; nobody re-enabled
     report = service.driver.last_report
     x_before = report.x
@@ -193,15 +191,21 @@ def run_silences(count: int, seed: int) -> tuple[list[dict], dict]:
     rng = random.Random(seed)
     with tempfile.TemporaryDirectory() as tmp, \
             emulator_process(Path(tmp) / "audit.json") as device, \
-            FaultProxy(device, seed=seed, realtime=True) as proxy:
+            ProxyProcess(device, seed=seed) as proxy:
         driver = SerialDriver(default_config(), device=proxy.device)
         with daemon_loop(driver, Path(tmp) / "data") as service:
             frames = with_fault_frames(service)
             call(service, service.loop.reset_stats)
             results = []
-            for _ in range(count):
-                call(service, service.cmd_maneuver,
-                     {"kind": "translate", "x_m": 0.2 * (-1) ** len(results), "record": False})
+            while len(results) < count:
+                try:
+                    call(service, service.cmd_maneuver, {"kind": "translate", "record": False,
+                                                         "x_m": 0.2 * (-1) ** len(results)})
+                except Exception as exc:   # noqa: BLE001 - a stop latched meanwhile: recover
+                    print(f"   (maneuver refused: {exc}; reset and re-enable)")
+                    call(service, service.cmd_reset)
+                    call(service, service.cmd_enable)
+                    continue
                 results.append(one_silence(service, proxy, frames, rng))
             loop = service.loop.stats()
     return results, loop

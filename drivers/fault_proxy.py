@@ -245,3 +245,79 @@ class FaultProxy:
             if next_due is not None:
                 due.append(next_due)
         return max(0.0, min(due) - now) if due else None
+
+
+# --- the proxy in a process of its own ---------------------------------------------------------
+# In the host's process the forwarding thread shares the host's GIL: a tick that holds it for
+# 100 ms would hold the wire too, as no cable does. `ProxyProcess` runs the proxy in its own
+# process and steers it over a pipe: one JSON object per line in, one answer per line out.
+# (Measured on a loaded 2-core machine: SCHED_FIFO for its thread made the board's reports stall
+# more often, not less, so it is off by default.)
+
+class ProxyProcess:
+    """`python -m antiswing.drivers.fault_proxy DEVICE`, steered from this process."""
+
+    def __init__(self, board_device: str, *, seed: int | None = None,
+                 realtime: bool = False) -> None:
+        import subprocess
+        import sys
+
+        argv = [sys.executable, "-m", "antiswing.drivers.fault_proxy", board_device]
+        argv += ["--seed", str(seed)] if seed is not None else []
+        argv += ["--realtime"] if realtime else []
+        self._proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      text=True)
+        self.device = self._proc.stdout.readline().strip()
+        if not self.device:
+            self.close()
+            raise DriverError(f"fault proxy: could not start on {board_device}")
+
+    def _ask(self, request: dict) -> dict:
+        import json
+
+        self._proc.stdin.write(json.dumps(request) + "\n")
+        self._proc.stdin.flush()
+        return json.loads(self._proc.stdout.readline())
+
+    def set(self, direction: str, **faults) -> None:
+        """Change faults of "to_host", "to_board" or "both" directions."""
+        names = ("to_host", "to_board") if direction == "both" else (direction,)
+        self._ask({name: faults for name in names})
+
+    def stats(self) -> dict[str, dict]:
+        return self._ask({})
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.stdin.close()
+            self._proc.wait(5)
+
+    def __enter__(self) -> "ProxyProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _serve(argv: list[str] | None = None) -> None:
+    import argparse
+    import json
+    import sys
+
+    parser = argparse.ArgumentParser(description="fault-injecting proxy for a board's pty")
+    parser.add_argument("device")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--realtime", action="store_true")
+    args = parser.parse_args(argv)
+    with FaultProxy(args.device, seed=args.seed, realtime=args.realtime) as proxy:
+        print(proxy.device, flush=True)
+        for line in sys.stdin:
+            for name, faults in json.loads(line).items():
+                for field, value in faults.items():
+                    setattr(getattr(proxy, name), field, value)
+            print(json.dumps({name: dataclasses.asdict(stats)
+                              for name, stats in proxy.stats().items()}), flush=True)
+
+
+if __name__ == "__main__":
+    _serve()
