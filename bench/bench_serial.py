@@ -88,9 +88,9 @@ def daemon_compute(driver, seconds: float) -> dict:
 
 
 @contextlib.contextmanager
-def board_emulator():
-    """`antiswing board-emulator` in its own process: yields its device path."""
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator"],
+def board_emulator(*options: str):
+    """`antiswing board-emulator OPTIONS` in its own process: yields its device path."""
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator", *options],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         yield proc.stdout.readline().strip()

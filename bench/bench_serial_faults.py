@@ -26,8 +26,6 @@ import json
 import os
 import random
 import signal
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -43,6 +41,7 @@ from antiswing.drivers.fault_proxy import ProxyProcess
 from antiswing.drivers.serial import SerialDriver
 from antiswing.drivers import protocol as wire
 from antiswing.sim.params import default_config
+from bench_serial import board_emulator   # this script's folder is on sys.path
 
 PERIOD = 0.01
 SETTINGS = [   # (label, faults applied in both directions, from the start of the measurement)
@@ -55,19 +54,6 @@ SETTINGS = [   # (label, faults applied in both directions, from the start of th
     ("1 % frames duplicated", {"duplicate": 0.01}),
     ("+5 ms latency", {"delay_s": 0.005}),
 ]
-
-
-@contextlib.contextmanager
-def emulator_process(audit: Path):
-    """`antiswing board-emulator --audit` in its own process: yields its device path."""
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator",
-                             "--audit", str(audit)],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        yield proc.stdout.readline().strip()
-    finally:
-        proc.terminate()
-        proc.wait(10)
 
 
 def applied_not_sent(applied: list, sent: list) -> int:
@@ -132,7 +118,7 @@ def daemon_loop(driver: SerialDriver, data_dir: Path):
 def run_setting(faults: dict, seconds: float, seed: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         audit = Path(tmp) / "audit.json"
-        with emulator_process(audit) as device, ProxyProcess(device, seed=seed) as proxy:
+        with board_emulator("--audit", str(audit)) as device, ProxyProcess(device, seed=seed) as proxy:
             driver = SerialDriver(default_config(), device=proxy.device)
             with daemon_loop(driver, Path(tmp) / "data") as service:
                 proxy.set("both", **faults)
@@ -190,7 +176,7 @@ def one_silence(service, proxy, frames, rng) -> dict:
 def run_silences(count: int, seed: int) -> tuple[list[dict], dict]:
     rng = random.Random(seed)
     with tempfile.TemporaryDirectory() as tmp, \
-            emulator_process(Path(tmp) / "audit.json") as device, \
+            board_emulator() as device, \
             ProxyProcess(device, seed=seed) as proxy:
         driver = SerialDriver(default_config(), device=proxy.device)
         with daemon_loop(driver, Path(tmp) / "data") as service:
@@ -229,9 +215,8 @@ def report_silences(args) -> None:
 
 # --- 3. the board's watchdog when the host is killed ------------------------------------------
 def kill_host_mid_maneuver(workdir: Path, board: BoardEmulator) -> dict:
-    sys.path.insert(0, str(Path(__file__).parent))
     import httpx
-    from bench_daemon import start_daemon
+    from bench_daemon import start_daemon   # this script's folder is on sys.path
 
     proc, url, auth = start_daemon(workdir, "--driver", "serial", "--device", board.device)
     try:

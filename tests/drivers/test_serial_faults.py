@@ -81,17 +81,26 @@ def estimated(samples):
     return sum(bool(s.flags & Status.ESTIMATED) for s in samples)
 
 
-def test_one_lost_report_is_one_estimate_and_no_read_waits_after_it():
+def with_a_change_at_tick_50(ticks, direction, **change):
+    """Tick through the proxy; at tick 50 apply `change` to one direction's faults."""
     with proxied_board() as (board, proxy):
+        def at(i):
+            if i == 50:
+                for name, value in change.items():
+                    setattr(getattr(proxy, direction), name, value)
+
         async def scenario():
             driver = await connected(proxy)
-            drop = lambda i: setattr(proxy.to_host, "drop_next", 1) if i == 50 else None
-            samples, error = await ticking(driver, 150, drop)
+            samples, error = await ticking(driver, ticks, at)
             stats = driver.link_stats()
             await driver.close()
             return samples, error, stats
 
-        samples, error, stats = asyncio.run(scenario())
+        return (*asyncio.run(scenario()), proxy)
+
+
+def test_one_lost_report_is_one_estimate_and_no_read_waits_after_it():
+    samples, error, stats, proxy = with_a_change_at_tick_50(150, "to_host", drop_next=1)
     assert error is None and proxy.stats()["to_host"].dropped == 1
     # before the fix, every read after the lost report waited for the board's next one
     assert stats["read_waits"] == 0
@@ -145,16 +154,7 @@ def test_byte_flips_at_1e_2_never_make_the_board_apply_a_command_the_host_did_no
 
 
 def test_a_latency_that_appears_mid_run_costs_an_estimate_not_a_waiting_chain():
-    with proxied_board() as (board, proxy):
-        async def scenario():
-            driver = await connected(proxy)
-            later = lambda i: setattr(proxy.to_host, "delay_s", 0.005) if i == 50 else None
-            samples, error = await ticking(driver, 200, later)
-            stats = driver.link_stats()
-            await driver.close()
-            return samples, error, stats
-
-        samples, error, stats = asyncio.run(scenario())
+    samples, error, stats, _ = with_a_change_at_tick_50(200, "to_host", delay_s=0.005)
     assert error is None and stats["read_waits"] == 0
     assert estimated(samples[-100:]) <= 3
 
