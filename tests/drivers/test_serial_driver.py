@@ -2,6 +2,7 @@
 scripted by the test): samples, the board's watchdog, lost links, corruption on the wire."""
 
 import asyncio
+import json
 import os
 import signal
 import subprocess
@@ -364,13 +365,30 @@ def test_the_board_emulator_command_serves_a_driver_until_killed():
 
 
 @pytest.mark.integration
-def test_the_board_emulator_command_exits_cleanly_on_sigterm():
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator", "--step"],
+def test_the_board_emulator_command_exits_cleanly_on_sigterm_and_writes_its_audit(tmp_path):
+    audit = tmp_path / "audit.json"
+    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "board-emulator", "--step",
+                             "--audit", str(audit)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     device = proc.stdout.readline().strip()
+
+    async def scenario():
+        driver = SerialDriver(default_config(), device=device, **PATIENT)
+        await driver.open()
+        await driver.enable()
+        for volts in (1.0, -2.0, 0.5):
+            await driver.write(volts, 0.0)
+            await driver.read()
+        sent = list(driver.sent_commands)
+        await driver.close()
+        return sent
+
+    sent = run(scenario())
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(5) == 0 and device.startswith("/dev/")
     assert "SIGINT or SIGTERM stops it" in proc.stderr.read()
+    document = json.loads(audit.read_text())
+    assert [tuple(a) for a in document["applied"]] == sent and document["rx_errors"] == 0
 
 
 def completes_at_once(coro):
