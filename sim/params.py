@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from antiswing.errors import ConfigError
+from antiswing.files import parse_json, read_regular
 
 GRAVITY = 9.81
 
@@ -293,7 +294,7 @@ def loads_config(text: str, source: str = "<string>") -> CraneConfig:
     try:
         # NaN and Infinity parse (Python's json allows them) so that the range check below
         # refuses them with the field's name
-        data = json.loads(text)
+        data = parse_json(text)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{source}: not valid JSON: {exc.msg} at line {exc.lineno} "
                           f"column {exc.colno}") from exc
@@ -307,9 +308,14 @@ def load_config(path: str | Path) -> CraneConfig:
     """Read and validate a parameter file (CONTRACTS §1)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = read_regular(path)
     except OSError as exc:
         raise ConfigError(f"cannot read parameter file {path}: {exc.strerror}") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path} line {line}: not UTF-8 text") from exc
     return loads_config(text, str(path))
 
 

@@ -26,10 +26,30 @@ import numpy as np
 
 from antiswing import __version__
 from antiswing.errors import ConfigError, MissingColumnError, RecordingError
+from antiswing.files import parse_json, read_regular
 from antiswing.sim.params import CraneConfig, config_from_dict
 
 REQUIRED_COLUMNS = ("t", "x", "gamma", "phi", "theta", "u_x", "u_gamma")
 INPUT_COLUMNS = ("t", "u_x", "u_gamma")
+
+# The largest magnitude each known column can plausibly hold, in its unit, and why. Anything
+# beyond is a broken sensor, a unit mix-up or a corrupt file, never a measurement; refusing it
+# here also keeps the physics finite: the workbench squares positions, differentiates them
+# twice at 100 Hz and sums over a million samples, which a cell of 1e308 overflows to inf.
+MAGNITUDE_LIMITS: dict[str, tuple[float, str, str]] = {
+    "t": (1.0e10, "s", "a Unix time stamp (1.7e9 s) still fits"),
+    "x": (1.0e3, "m", "the longest jibs are about 100 m"),
+    "x_ref": (1.0e3, "m", "the longest jibs are about 100 m"),
+    "gamma": (1.0e4, "rad", "1 600 turns of the jib"),
+    "gamma_ref": (1.0e4, "rad", "1 600 turns of the jib"),
+    "phi": (math.pi, "rad", "a swing beyond half a turn is not a swing; degrees?"),
+    "theta": (math.pi, "rad", "a swing beyond half a turn is not a swing; degrees?"),
+    "u_x": (1.0e3, "V", "a parameter file allows drives of at most 1000 V"),
+    "u_gamma": (1.0e3, "V", "a parameter file allows drives of at most 1000 V"),
+    "L": (1.0e3, "m", "the tallest cranes hang about 100 m of cable"),
+    "x_ref_dot": (1.0e3, "m/s", "no trolley runs at 1 km/s"),
+    "gamma_ref_dot": (1.0e3, "rad/s", "no jib slews at 160 turns a second"),
+}
 
 
 def sidecar_path(csv_path: str | Path) -> Path:
@@ -89,6 +109,15 @@ def _recording_meta(meta: Mapping[str, Any] | None, columns: tuple[str, ...]) ->
                                  "columns": list(columns)}
     recording.update(meta or {})
     return recording
+
+
+def _beyond(name: str, value: float) -> str | None:
+    """Why `value` cannot be in column `name` (MAGNITUDE_LIMITS), or None when it can."""
+    limit = MAGNITUDE_LIMITS.get(name)
+    if limit is None or not abs(value) > limit[0]:    # NaN passes: extras may hold no value
+        return None
+    bound, unit, why = limit
+    return f"{value:g} {unit} is beyond the plausible magnitude {bound:g} {unit} ({why})"
 
 
 def _number(column: str, value: Any) -> float:
@@ -188,6 +217,9 @@ class RecordingWriter:
             value = _number(name, row.get(name, math.nan))
             if name in REQUIRED_COLUMNS and not math.isfinite(value):
                 raise RecordingError(f"column {name!r} must be finite, got {value}")
+            beyond = _beyond(name, value)
+            if beyond:
+                raise RecordingError(f"column {name!r}: {beyond}")
             cells.append(_format(value))
         t = float(row["t"])
         if not t > self._last_t:
@@ -291,7 +323,7 @@ class Recording:
 
 def _read_text(path: Path) -> str:
     try:
-        raw = path.read_bytes()
+        raw = read_regular(path)
     except FileNotFoundError:
         raise RecordingError(f"{path}: no such file") from None
     except OSError as exc:
@@ -350,6 +382,13 @@ def _check_table(table: np.ndarray, names: tuple[str, ...], required: tuple[str,
         if bad.size:
             raise RecordingError(f"{where(bad[0])}, column {name!r}: must be finite, "
                                  f"got {column[bad[0]]}")
+    for name in names:
+        if name in MAGNITUDE_LIMITS:
+            column = table[:, names.index(name)]
+            bad = np.flatnonzero(np.abs(column) > MAGNITUDE_LIMITS[name][0])
+            if bad.size:
+                raise RecordingError(f"{where(bad[0])}, column {name!r}: "
+                                     f"{_beyond(name, float(column[bad[0]]))}")
     t = table[:, names.index("t")]
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
@@ -404,11 +443,11 @@ def _parse(path: Path, lines: list[str], names: tuple[str, ...]) -> tuple[np.nda
 
 def _read_sidecar(csv_path: Path) -> tuple[CraneConfig | None, dict[str, Any]]:
     path = sidecar_path(csv_path)
-    if not path.exists():
+    if not os.path.lexists(path):
         return None, {}
     text = _read_text(path)
     try:
-        document = json.loads(text)
+        document = parse_json(text)
     except json.JSONDecodeError as exc:
         raise RecordingError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno} "
                              f"column {exc.colno}") from exc

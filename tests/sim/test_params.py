@@ -3,6 +3,7 @@
 import copy
 import json
 import math
+import os
 
 import pytest
 
@@ -110,3 +111,40 @@ def test_save_is_atomic_and_leaves_no_temporary(tmp_path):
     save_config(default_config(), path)
     assert json.loads(path.read_text())["crane"]["cable_length_m"] == 0.9
     assert [p.name for p in tmp_path.iterdir()] == ["p.json"]
+
+
+# --- files no parser should choke on ------------------------------------------------------------
+
+def test_nesting_deeper_than_any_parameter_file_is_refused_before_parsing(tmp_path):
+    path = tmp_path / "deep.json"
+    path.write_text('{"crane": ' + "[" * 100_000 + "]" * 100_000 + "}")   # RecursionError once
+    with pytest.raises(ConfigError, match=r"deep.json: not valid JSON: nested more than 32 "
+                                          r"levels deep at line 1 column 42"):
+        load_config(path)
+
+
+def test_brackets_inside_strings_do_not_count_as_nesting():
+    data = changed(("crane", "cable_length_m"), 0.9)
+    text = json.dumps({**data, "recording": {"notes": "[" * 500}})
+    assert loads_config(text).recording["notes"] == "[" * 500
+
+
+def test_an_integer_of_thousands_of_digits_is_refused_naming_the_field():
+    text = json.dumps(CONTRACT_EXAMPLE).replace('"load_mass_kg": 0.6',
+                                                '"load_mass_kg": ' + "9" * 5000)
+    with pytest.raises(ConfigError, match="crane.load_mass_kg must be finite"):
+        loads_config(text)
+
+
+def test_binary_directory_and_fifo_are_refused_without_blocking(tmp_path):
+    binary = tmp_path / "binary.json"
+    binary.write_bytes(b'{"crane": "\xff\xfe"}')
+    with pytest.raises(ConfigError, match="binary.json line 1: not UTF-8"):
+        load_config(binary)
+    (tmp_path / "dir.json").mkdir()
+    with pytest.raises(ConfigError, match="dir.json: not a regular file .*a directory"):
+        load_config(tmp_path / "dir.json")
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)         # nobody writes: an ordinary open would wait forever
+    with pytest.raises(ConfigError, match="fifo.json: not a regular file .*named pipe"):
+        load_config(fifo)

@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -65,10 +66,11 @@ def test_write_then_read_is_exact(tmp_path):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.tuples(st.floats(allow_nan=False, allow_infinity=False),
+@given(st.lists(st.tuples(st.floats(-1.0e3, 1.0e3),
                           st.floats(allow_nan=True, allow_infinity=True)),
                 min_size=2, max_size=20))
 def test_any_double_round_trips(tmp_path_factory, values):
+    """Any double of a plausible x, and any double at all in a column of the user's own."""
     path = tmp_path_factory.mktemp("h") / "r.csv"
     n = len(values)
     columns = {name: np.zeros(n) for name in REQUIRED_COLUMNS}
@@ -247,6 +249,58 @@ def test_reader_refuses_with_the_place_named(tmp_path, text, message):
     assert str(path) in str(info.value)
 
 
+@pytest.mark.parametrize("column, cell, words", [
+    ("x", "1e308", "line 3, column 'x': 1e+308 m is beyond the plausible magnitude 1000 m"),
+    ("u_x", "-1e308", "line 3, column 'u_x': -1e+308 V is beyond the plausible magnitude"),
+    ("t", "1e11", "line 3, column 't': 1e+11 s is beyond"),
+    ("gamma", "2e4", "line 3, column 'gamma': 20000 rad is beyond"),
+    ("phi", "12.5", "line 3, column 'phi': 12.5 rad is beyond the plausible magnitude 3.14159 "
+                    "rad (a swing beyond half a turn is not a swing; degrees?)"),
+    ("theta", "-3.2", "line 3, column 'theta': -3.2 rad is beyond"),
+])
+def test_a_value_beyond_any_crane_is_refused_by_line_and_column(tmp_path, column, cell, words):
+    """One cell of 1e308 made the workbench's squares overflow (inf, then NaN, then a
+    LinAlgError): a magnitude no crane can have is refused where it stands."""
+    cells = ["0.01", "0", "0", "0", "0", "0", "0"]
+    cells[REQUIRED_COLUMNS.index(column)] = cell
+    path = write_csv(tmp_path, rows("0,0,0,0,0,0,0", ",".join(cells)))
+    with pytest.raises(RecordingError, match=re.escape(words)):
+        read_recording(path)
+
+
+def test_known_extra_columns_are_bounded_too_and_unknown_ones_are_not(tmp_path):
+    path = write_csv(tmp_path, "t,x,gamma,phi,theta,u_x,u_gamma,L,wall\n"
+                               "0,0,0,0,0,0,0,0.9,1e300\n0.01,0,0,0,0,0,0,5e3,1e300\n")
+    with pytest.raises(RecordingError, match="line 3, column 'L': 5000 m is beyond"):
+        read_recording(path)
+    path.write_text(path.read_text().replace("5e3", "0.9"))
+    assert read_recording(path)["wall"][0] == 1e300   # a column of the user's: theirs to fill
+
+
+def test_the_writer_refuses_an_implausible_row_and_keeps_the_rest(tmp_path):
+    path = tmp_path / "w.csv"
+    row = {"t": 0.0, "x": 0.1, "gamma": 0.0, "phi": 0.0, "theta": 0.0, "u_x": 0.0, "u_gamma": 0.0}
+    with RecordingWriter(path, None) as writer:
+        writer.write(row)
+        with pytest.raises(RecordingError, match=re.escape("column 'x': 1e+300 m is beyond")):
+            writer.write({**row, "t": 0.01, "x": 1e300})
+        writer.write({**row, "t": 0.02})
+    assert len(read_recording(path)) == 2
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo"])
+@pytest.mark.parametrize("which", ["csv", "sidecar"])
+def test_a_directory_or_fifo_named_like_a_recording_is_refused_without_blocking(
+        tmp_path, kind, which):
+    path = good_csv(tmp_path) if which == "sidecar" else tmp_path / "rec.csv"
+    target = sidecar_path(path) if which == "sidecar" else path
+    os.mkdir(target) if kind == "directory" else os.mkfifo(target)   # a FIFO nobody writes
+    words = "a directory" if kind == "directory" else "a named pipe"
+    with pytest.raises(RecordingError, match=f"rec.{'json' if which == 'sidecar' else 'csv'}: "
+                                             f"not a regular file \\(it is {words}"):
+        read_recording(path)
+
+
 def test_missing_file_is_named(tmp_path):
     with pytest.raises(RecordingError, match="nope.csv: no such file"):
         read_recording(tmp_path / "nope.csv")
@@ -386,6 +440,31 @@ def test_bad_sidecar_is_an_error_naming_the_field(tmp_path, sidecar, message):
     with pytest.raises(RecordingError, match=message) as info:
         read_recording(path)
     assert "rec.json" in str(info.value)
+
+
+@pytest.mark.parametrize("sidecar, message", [
+    ("[" * 50_000 + "]" * 50_000, "nested more than 32 levels deep at line 1 column 33"),
+    ('{"recording": {"notes": ' + "[" * 40 + "]" * 40 + "}}", "nested more than 32 levels"),
+    ('{"recording": {"rows": ' + "7" * 5000 + "}}", None),
+    ('{"recording": {}}\n\n  {', "not valid JSON: Extra data at line 3 column 3"),
+])
+def test_a_sidecar_no_parser_should_choke_on_is_refused_or_read(tmp_path, sidecar, message):
+    """Deep nesting raised RecursionError; a 5000-digit integer a ValueError without a place."""
+    path = good_csv(tmp_path)
+    sidecar_path(path).write_text(sidecar)
+    if message is None:
+        assert read_recording(path).meta["rows"] == math.inf
+        return
+    with pytest.raises(RecordingError, match=message) as info:
+        read_recording(path)
+    assert "rec.json" in str(info.value)
+
+
+def test_a_binary_sidecar_is_refused_by_line(tmp_path):
+    path = good_csv(tmp_path)
+    sidecar_path(path).write_bytes(b'{"recording":\n {"notes": "\x89PNG\xff"}}')
+    with pytest.raises(RecordingError, match="rec.json line 2: not UTF-8 text"):
+        read_recording(path)
 
 
 def test_bad_sidecar_value_names_the_field(tmp_path):
