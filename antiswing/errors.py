@@ -63,3 +63,19 @@ class ConflictError(AntiswingError, RuntimeError):
 
 class DaemonUnreachableError(AntiswingError, ConnectionError):
     """The daemon's API does not answer (not started, wrong URL, gone away)."""
+
+
+class UnavailableError(AntiswingError, RuntimeError):
+    """Something a request needs cannot serve it now; trying again later may work (HTTP 503)."""
+
+
+class AnalysisBusyError(UnavailableError):
+    """The analysis worker already has as many jobs waiting as it queues."""
+
+
+class AnalysisTimeoutError(UnavailableError):
+    """An analysis ran longer than its time-out; its worker process was killed and replaced."""
+
+
+class AnalysisCrashedError(UnavailableError):
+    """The analysis worker process died during a job (killed, out of memory); it was replaced."""

@@ -2,35 +2,236 @@
 
 A diagnose takes seconds of numba and numpy work that holds the GIL for long stretches; in a
 thread of the daemon it would stall the control tick, whatever its priority. One spawned worker
-process does it instead (started on first use, kept for the next), and the web side awaits it.
+process does it instead (started on first use, kept for the next), one job at a time in order
+of arrival, and the web side awaits it. Three bounds keep one job from holding up the rest:
+
+- at most `max_queued` jobs wait behind the running one; one more is refused at once
+  (AnalysisBusyError, 503 "busy") instead of waiting for minutes;
+- a job running longer than `timeout_s` (counted from when the worker takes it) has its
+  worker process killed, and the next job gets a fresh one (AnalysisTimeoutError, 503);
+- a job whose caller gives up (its asyncio task is cancelled) leaves the queue, or, when it is
+  already running, is stopped the same way: nobody waits for a result nobody wants.
 """
 
 from __future__ import annotations
 
 import asyncio
+import collections
 import concurrent.futures
 import multiprocessing
+import signal
+import threading
+import time
 from pathlib import Path
 
+from antiswing.errors import AnalysisBusyError, AnalysisCrashedError, AnalysisTimeoutError
 from antiswing.jsonready import json_ready
 
-_pool: concurrent.futures.ProcessPoolExecutor | None = None
+# Four waiting jobs are a minute or two of diagnoses on a 2-core machine: more means a client
+# is hammering the worker, and the operator's own request should not queue behind it.
+MAX_QUEUED = 4
+# A diagnose of a 60 s recording takes 10-20 s on a loaded 2-core machine and a fresh worker
+# loads numba's cached kernels in a few more; five minutes is far beyond any sound job.
+TIMEOUT_S = 300.0
+_POLL_S = 0.05   # how often the dispatcher looks for a time-out or a cancel while a job runs
 
 
-def _executor() -> concurrent.futures.ProcessPoolExecutor:
-    global _pool
-    if _pool is None:
-        # spawn, not fork: a fork of a process with a running control thread inherits its locks
-        _pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    return _pool
+def _serve(conn) -> None:
+    """The worker process: run each (fn, args) it receives, send back (ok, result or error)."""
+    # Ctrl-C in the daemon's terminal reaches the whole process group; the daemon decides.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            fn, args = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            reply = (True, fn(*args))
+        except Exception as exc:   # the caller gets every failure; the worker lives on
+            reply = (False, exc)
+        try:
+            conn.send(reply)
+        except Exception as exc:   # a result or an error that does not pickle
+            conn.send((False, AnalysisCrashedError(f"the analysis result could not be sent "
+                                                   f"back: {type(exc).__name__}: {exc}")))
+
+
+class _Job:
+    """One call waiting for, or running in, the worker."""
+
+    def __init__(self, fn, args: tuple) -> None:
+        self.fn, self.args = fn, args
+        self.future: concurrent.futures.Future = concurrent.futures.Future()
+        self.abandoned = threading.Event()
+
+    def abandon(self) -> None:
+        """The caller no longer wants the result: drop it from the queue, or stop it."""
+        if not self.future.cancel():
+            self.abandoned.set()
+
+
+class AnalysisWorker:
+    """A queue of jobs in front of one worker process, drained by one dispatcher thread."""
+
+    def __init__(self, max_queued: int = MAX_QUEUED, timeout_s: float = TIMEOUT_S) -> None:
+        self.max_queued, self.timeout_s = max_queued, timeout_s
+        self.replaced = 0              # worker processes killed (time-out, cancel, crash)
+        self._context = multiprocessing.get_context("spawn")   # a fork would inherit the
+        self._queue: collections.deque[_Job] = collections.deque()   # control thread's locks
+        self._wake = threading.Condition()
+        self._process = self._conn = None
+        self._running: _Job | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._dispatch, name="analysis-dispatch",
+                                        daemon=True)
+        self._thread.start()
+
+    @property
+    def pid(self) -> int | None:
+        return self._process.pid if self._process is not None else None
+
+    @property
+    def running(self) -> bool:
+        """A job is in the worker now."""
+        return self._running is not None
+
+    def submit(self, fn, *args) -> _Job:
+        """Queue fn(*args); AnalysisBusyError when `max_queued` jobs already wait."""
+        with self._wake:
+            waiting = sum(not job.future.cancelled() for job in self._queue)
+            if waiting >= self.max_queued:
+                raise AnalysisBusyError(f"analysis worker busy: {waiting} job"
+                                        f"{'s' if waiting != 1 else ''} waiting already (at most "
+                                        f"{self.max_queued}); try again when one has finished")
+            job = _Job(fn, args)
+            self._queue.append(job)
+            self._wake.notify()
+        return job
+
+    def close(self) -> None:
+        """Cancel what waits, stop what runs, end the worker process (the dispatcher does:
+        it alone touches the process)."""
+        with self._wake:
+            self._closed = True
+            for job in [*self._queue, *filter(None, [self._running])]:
+                job.abandon()
+            self._wake.notify()
+        self._thread.join(10.0)
+
+    def _next(self) -> _Job | None:
+        with self._wake:
+            while not self._queue and not self._closed:
+                self._wake.wait()
+            return None if self._closed else self._queue.popleft()
+
+    def _dispatch(self) -> None:
+        try:
+            while (job := self._next()) is not None:
+                if not job.future.set_running_or_notify_cancel():
+                    continue                       # cancelled while it waited
+                self._running = job
+                try:
+                    result = self._call(job)
+                except BaseException as exc:       # noqa: BLE001 - every outcome to the caller
+                    job.future.set_exception(exc)
+                else:
+                    job.future.set_result(result)
+                finally:
+                    self._running = None
+        finally:
+            self._stop_process()
+
+    def _call(self, job: _Job):
+        conn = self._connection()
+        try:
+            conn.send((job.fn, job.args))
+        except OSError as exc:                     # the worker died while it was idle
+            self._replace()
+            raise AnalysisCrashedError(f"the analysis worker was gone ({exc}); a new one "
+                                       "starts with the next job") from exc
+        deadline = time.monotonic() + self.timeout_s
+        while not conn.poll(_POLL_S):
+            if job.abandoned.is_set():
+                self._replace()
+                raise concurrent.futures.CancelledError()
+            if time.monotonic() > deadline:
+                self._replace()
+                raise AnalysisTimeoutError(
+                    f"the analysis ran longer than {self.timeout_s:g} s and was stopped (its "
+                    "worker process was killed; the next job starts a fresh one)")
+        try:
+            ok, value = conn.recv()
+        except (EOFError, OSError) as exc:
+            code = self._process.exitcode if self._process is not None else None
+            self._replace()
+            raise AnalysisCrashedError(f"the analysis worker died during the job (exit code "
+                                       f"{code}); a new one starts with the next job") from exc
+        if ok:
+            return value
+        raise value
+
+    def _connection(self):
+        if self._process is None or not self._process.is_alive():
+            self._stop_process()
+            parent, child = self._context.Pipe()
+            process = self._context.Process(target=_serve, args=(child,), daemon=True,
+                                            name="antiswing-analysis")
+            try:
+                process.start()
+            except OSError as exc:
+                raise AnalysisCrashedError(f"cannot start the analysis worker: {exc}") from exc
+            finally:
+                child.close()
+            self._process, self._conn = process, parent
+        return self._conn
+
+    def _replace(self) -> None:
+        """Kill the worker in the middle of a job; the next job starts a fresh one (started
+        lazily: a spawn costs a second of CPU the daemon may not need again)."""
+        self.replaced += 1
+        self._stop_process()
+
+    def _stop_process(self) -> None:
+        process, conn, self._process, self._conn = self._process, self._conn, None, None
+        if process is not None:
+            process.kill()
+            process.join(5.0)
+        if conn is not None:
+            conn.close()
+
+
+_worker: AnalysisWorker | None = None
+_settings = {"max_queued": MAX_QUEUED, "timeout_s": TIMEOUT_S}
+_guard = threading.Lock()
+
+
+def worker() -> AnalysisWorker:
+    """The daemon's analysis worker (made on first use)."""
+    global _worker
+    with _guard:
+        if _worker is None:
+            _worker = AnalysisWorker(**_settings)
+        return _worker
+
+
+def configure(max_queued: int | None = None, timeout_s: float | None = None) -> None:
+    """Change the queue limit and the time-out (now and for workers made later)."""
+    if max_queued is not None:
+        _settings["max_queued"] = int(max_queued)
+    if timeout_s is not None:
+        _settings["timeout_s"] = float(timeout_s)
+    with _guard:
+        if _worker is not None:
+            _worker.max_queued, _worker.timeout_s = _settings["max_queued"], _settings["timeout_s"]
 
 
 def shutdown() -> None:
-    global _pool
-    if _pool is not None:
-        _pool.shutdown(wait=False, cancel_futures=True)
-        _pool = None
+    """Cancel every job and end the worker process (the next job starts a new one)."""
+    global _worker
+    with _guard:
+        current, _worker = _worker, None
+    if current is not None:
+        current.close()
 
 
 def _workbench(action: str, path: str, model: str, horizon_s: float) -> dict:
@@ -51,25 +252,27 @@ def _effects() -> dict:
 
 def submit(fn, *args) -> concurrent.futures.Future:
     """Run fn(*args) in the worker; for callers outside an event loop."""
-    return _executor().submit(fn, *args)
+    return worker().submit(fn, *args).future
 
 
-async def _run(fn, *args) -> dict:
+async def run(fn, *args):
+    """Await fn(*args) in the worker; cancelling the awaiting task cancels the job."""
+    job = worker().submit(fn, *args)
     try:
-        return await asyncio.get_running_loop().run_in_executor(_executor(), fn, *args)
-    except concurrent.futures.BrokenExecutor:
-        shutdown()   # a crashed worker is replaced on the next request
+        return await asyncio.wrap_future(job.future)
+    except asyncio.CancelledError:
+        job.abandon()
         raise
 
 
 async def workbench(action: str, path: Path, model: str, horizon_s: float) -> dict:
     """`model compare|diagnose|fit` on a recording: the CLI's --json document."""
-    return await _run(_workbench, action, str(path), model, horizon_s)
+    return await run(_workbench, action, str(path), model, horizon_s)
 
 
 async def friction(path: Path, axis: str, zero_band: float | None) -> dict:
     """`identify friction` on a recording: the paper's least-squares estimate (23)-(25)."""
-    return await _run(friction_job, str(path), axis, zero_band)
+    return await run(friction_job, str(path), axis, zero_band)
 
 
 async def effects() -> dict:

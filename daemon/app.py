@@ -11,7 +11,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ipaddress
-import json
 import socket
 from typing import Any, Literal
 
@@ -28,13 +27,12 @@ from antiswing.daemon.service import CraneService
 from antiswing.daemon.telemetry import encode
 from antiswing.errors import (AuthenticationError, ConfigError, ConflictError, DriverError,
                               ForbiddenError, IdentificationError, InfeasibleError, InputError,
-                              RecordingError, SafetyError)
-from antiswing.sim.recording import sidecar_path
+                              RecordingError, SafetyError, UnavailableError)
 
 _STATUS = ((ForbiddenError, 403), (AuthenticationError, 401), (ConflictError, 409),
            (SafetyError, 409), (InfeasibleError, 422), (InputError, 422), (ConfigError, 422),
            (IdentificationError, 422), (RecordingError, 422), (FileNotFoundError, 404),
-           (DriverError, 503))
+           (DriverError, 503), (UnavailableError, 503))
 
 
 def _refusal(status: int, error: str, field: str | None = None, **extra) -> JSONResponse:
@@ -232,8 +230,7 @@ def _recording_routes(app: FastAPI, service: CraneService, operator, reader) -> 
 
     @app.get("/api/recordings/{name}/sidecar", dependencies=[Depends(reader)])
     async def sidecar(name: str) -> dict[str, Any]:
-        path = sidecar_path(service.recorder.path_of(name))
-        return json.loads(path.read_text(encoding="utf-8"))
+        return service.recorder.sidecar(name)
 
     @app.delete("/api/recordings/{name}", dependencies=[Depends(operator)])
     async def delete(name: str) -> dict[str, Any]:

@@ -10,27 +10,32 @@ from __future__ import annotations
 import datetime
 import logging
 import queue
+import os
 import re
+import stat
 import threading
 import time
 from pathlib import Path
 from typing import Any, Mapping
 
 from antiswing.errors import InputError, RecordingError
+from antiswing.files import file_kind
 from antiswing.sim.params import CraneConfig
-from antiswing.sim.recording import RecordingWriter, read_recording, sidecar_path
+from antiswing.sim.recording import (RecordingWriter, read_recording, read_sidecar_document,
+                                     sidecar_path)
 
 log = logging.getLogger("antiswing.daemon.recorder")
 
 # Columns beyond CONTRACTS §2's required ones, in the order the tick fills them.
 EXTRA_COLUMNS = ("L", "x_ref", "gamma_ref", "x_ref_dot", "gamma_ref_dot", "flags", "seq")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,120}$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,120}")
 _STOP = object()
 
 
 def check_name(name: str) -> str:
     """A recording name safe as a file name in the data folder (no paths, no dot files)."""
-    if not isinstance(name, str) or not _NAME.match(name) or name.endswith((".csv", ".json")):
+    # fullmatch: `$` of re.match also matches before a final newline ("run\n" passed)
+    if not isinstance(name, str) or not _NAME.fullmatch(name) or name.endswith((".csv", ".json")):
         raise InputError(f"recording name {name!r} must be 1-121 letters, digits, '_', '-' or "
                          "'.', start with a letter or digit, and carry no .csv/.json suffix")
     return name
@@ -145,21 +150,48 @@ class Recorder:
         return name
 
     # --- listing -------------------------------------------------------------------------------
+    # The daemon writes regular files only. Anything else named NAME.csv in the data folder
+    # (a FIFO would block its reader, and every analysis queued behind it, for good; a
+    # directory; a symlink to somewhere else) is not a recording: judged by lstat, never opened.
     def path_of(self, name: str) -> Path:
         path = self.data_dir / f"{check_name(name)}.csv"
-        if not path.exists():
-            raise FileNotFoundError(f"no recording named {name!r}")
+        try:
+            mode = os.lstat(path).st_mode
+        except FileNotFoundError:
+            raise FileNotFoundError(f"no recording named {name!r}") from None
+        except OSError as exc:
+            raise RecordingError(f"recording {name!r}: {exc.strerror}") from exc
+        if not stat.S_ISREG(mode):
+            raise RecordingError(f"recording {name!r} is not a regular file (it is "
+                                 f"{file_kind(mode)}): only files the daemon wrote are "
+                                 "recordings")
         return path
 
     def list(self) -> list[dict[str, Any]]:
+        """The recordings (regular NAME.csv files) with size and time of last change."""
+        try:
+            entries = sorted(os.scandir(self.data_dir), key=lambda entry: entry.name)
+        except FileNotFoundError:
+            return []
         out = []
-        for path in sorted(self.data_dir.glob("*.csv")):
-            stat = path.stat()
-            out.append({"name": path.stem, "bytes": stat.st_size,
+        for entry in entries:
+            name = entry.name[:-len(".csv")]
+            if not entry.name.endswith(".csv") or not _NAME.fullmatch(name) \
+                    or not entry.is_file(follow_symlinks=False):
+                continue
+            info = entry.stat(follow_symlinks=False)
+            out.append({"name": name, "bytes": info.st_size,
                         "modified": datetime.datetime.fromtimestamp(
-                            stat.st_mtime, datetime.timezone.utc).isoformat(timespec="seconds"),
-                        "active": path.stem == self.active})
+                            info.st_mtime, datetime.timezone.utc).isoformat(timespec="seconds"),
+                        "active": name == self.active})
         return out
+
+    def sidecar(self, name: str) -> dict[str, Any]:
+        """The sidecar of a recording as stored (a JSON object); refused like the reader does."""
+        document = read_sidecar_document(self.path_of(name))
+        if document is None:
+            raise FileNotFoundError(f"recording {name!r} has no sidecar")
+        return document
 
     def delete(self, name: str) -> None:
         """Delete CSV and sidecar (blocks until stopped recordings are closed: their writer

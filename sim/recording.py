@@ -441,10 +441,11 @@ def _parse(path: Path, lines: list[str], names: tuple[str, ...]) -> tuple[np.nda
         raise _bad_cell(path, kept, numbers, names, exc) from None
 
 
-def _read_sidecar(csv_path: Path) -> tuple[CraneConfig | None, dict[str, Any]]:
+def read_sidecar_document(csv_path: str | Path) -> dict[str, Any] | None:
+    """The sidecar of a recording as a JSON object, unvalidated; None when there is none."""
     path = sidecar_path(csv_path)
     if not os.path.lexists(path):
-        return None, {}
+        return None
     text = _read_text(path)
     try:
         document = parse_json(text)
@@ -453,6 +454,14 @@ def _read_sidecar(csv_path: Path) -> tuple[CraneConfig | None, dict[str, Any]]:
                              f"column {exc.colno}") from exc
     if not isinstance(document, dict):
         raise RecordingError(f"{path}: the sidecar must be a JSON object")
+    return document
+
+
+def _read_sidecar(csv_path: Path) -> tuple[CraneConfig | None, dict[str, Any]]:
+    path = sidecar_path(csv_path)
+    document = read_sidecar_document(csv_path)
+    if document is None:
+        return None, {}
     meta = document.get("recording", {})
     if not isinstance(meta, dict):
         raise RecordingError(f"{path}: 'recording' must be a JSON object")

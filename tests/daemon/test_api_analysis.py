@@ -1,6 +1,7 @@
 """The model workbench over REST, on a recording the daemon just made (in a worker process)."""
 
 import asyncio
+import os
 
 import pytest
 
@@ -62,3 +63,156 @@ def test_compare_friction_effects_and_refusals(tmp_path):
     assert out["no_token"].status_code == 401
     assert out["missing"].status_code == 404
     assert out["active"].status_code == 409
+
+
+# --- files in the data folder that are not sound recordings ----------------------------------
+
+def _good_recording(folder, name="good", seconds=8.0):
+    from antiswing.ident import synth
+    from antiswing.sim.params import default_config
+    from antiswing.sim.recording import write_recording
+
+    config = default_config()
+    return write_recording(folder / f"{name}.csv", synth.generate(config, seconds=seconds,
+                                                                  seed=1), config)
+
+
+def _cell(path, line, column, value):
+    """The recording with one cell replaced (line as the file numbers them)."""
+    lines = path.read_text().split("\n")
+    cells = lines[line - 1].split(",")
+    cells[lines[0].split(",").index(column)] = value
+    lines[line - 1] = ",".join(cells)
+    path.write_text("\n".join(lines))
+
+
+@pytest.fixture()
+def data_dir(tmp_path):
+    """A data folder with one good recording and one bad thing of each kind beside it."""
+    good = _good_recording(tmp_path)
+    sidecar = good.with_suffix(".json").read_text()
+    for name, text in (("badjson", '{"crane": '), ("alist", "[1, 2]"),
+                       ("deep", "[" * 100_000 + "]" * 100_000)):
+        (tmp_path / f"{name}.csv").write_bytes(good.read_bytes())
+        (tmp_path / f"{name}.json").write_text(text)
+    (tmp_path / "binary.csv").write_bytes(good.read_bytes())
+    (tmp_path / "binary.json").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    for name, column in (("huge_x", "x"), ("huge_u", "u_x")):
+        (tmp_path / f"{name}.csv").write_bytes(good.read_bytes())
+        (tmp_path / f"{name}.json").write_text(sidecar)
+        _cell(tmp_path / f"{name}.csv", 101, column, "1e308")
+    (tmp_path / "folder.csv").mkdir()
+    os.mkfifo(tmp_path / "pipe.csv")                # nobody ever writes to it
+    (tmp_path / "pipeside.csv").write_bytes(good.read_bytes())
+    os.mkfifo(tmp_path / "pipeside.json")
+    return tmp_path
+
+
+BAD_FILES = {   # name: (status, words of the refusal)
+    "badjson": (422, "badjson.json: not valid JSON: Expecting value at line 1 column 11"),
+    "alist": (422, "alist.json: the sidecar must be a JSON object"),
+    "deep": (422, "deep.json: not valid JSON: nested more than 32 levels deep at line 1 "
+                  "column 33"),
+    "binary": (422, "binary.json line 1: not UTF-8 text"),
+    "huge_x": (422, "huge_x.csv line 101, column 'x': 1e+308 m is beyond the plausible"),
+    "huge_u": (422, "huge_u.csv line 101, column 'u_x': 1e+308 V is beyond the plausible"),
+    "folder": (422, "recording 'folder' is not a regular file (it is a directory)"),
+    "pipe": (422, "recording 'pipe' is not a regular file (it is a named pipe (FIFO))"),
+    "pipeside": (422, "pipeside.json: not a regular file (it is a named pipe (FIFO))"),
+}
+
+
+def test_bad_files_in_the_data_folder_are_refused_and_the_worker_goes_on(data_dir):
+    """Each was a 500 (RecursionError, ValueError, LinAlgError) or, for a FIFO, a worker hung
+    for good with every later job behind it."""
+    service = make_service(data_dir)
+
+    async def scenario():
+        async with api(service) as client:
+            listing = (await client.get("/api/recordings")).json()
+            out = {}
+            for name in BAD_FILES:
+                base = f"/api/recordings/{name}"
+                out[name] = [await client.post(f"{base}/model/compare", headers=AUTH),
+                             await client.post(f"{base}/model/diagnose", headers=AUTH),
+                             await client.post(f"{base}/friction", headers=AUTH)]
+                if name not in ("huge_x", "huge_u"):
+                    out[name].append(await client.get(f"{base}/sidecar"))
+            good = await client.post("/api/recordings/good/model/compare", headers=AUTH)
+            newline = await client.get("/api/recordings/good%0A/sidecar")
+            return listing, out, good, newline
+
+    listing, out, good, newline = run(scenario())
+    names = {entry["name"] for entry in listing}
+    assert "good" in names and not {"folder", "pipe"} & names   # regular files only
+    for name, (status, words) in BAD_FILES.items():
+        for response in out[name]:
+            assert response.status_code == status, (name, response.text)
+            body = response.json()
+            assert set(body) >= {"error", "field"} and words in body["error"], (name, body)
+    assert good.status_code == 200 and good.json()["fit_percent"]["x"] > 90.0
+    assert newline.status_code == 422 and "recording name" in newline.json()["error"]
+
+
+# --- the worker's queue limit, time-out and cancellation --------------------------------------
+
+@pytest.fixture()
+def limits():
+    yield analysis.configure
+    analysis.shutdown()
+    analysis.configure(max_queued=analysis.MAX_QUEUED, timeout_s=analysis.TIMEOUT_S)
+
+
+def test_a_full_queue_is_refused_busy_and_a_slow_job_times_out(tmp_path, limits):
+    _good_recording(tmp_path)
+    service = make_service(tmp_path)
+    limits(max_queued=1)
+    url = "/api/recordings/good/model/diagnose"
+    compare = "/api/recordings/good/model/compare"
+
+    async def scenario():
+        async with api(service) as client:
+            crowd = await asyncio.gather(*(client.post(compare, headers=AUTH) for _ in range(3)))
+            first_pid = analysis.worker().pid
+            limits(timeout_s=0.2)      # a diagnose takes seconds: this one is stopped
+            slow = await client.post(url, headers=AUTH)
+            killed = analysis.worker().replaced
+            limits(timeout_s=analysis.TIMEOUT_S)
+            after = await client.post("/api/recordings/good/model/compare", headers=AUTH)
+            return crowd, first_pid, slow, killed, after, analysis.worker().pid
+
+    crowd, first_pid, slow, killed, after, pid = run(scenario())
+    codes = sorted(response.status_code for response in crowd)
+    assert codes[0] == 200 and codes[-1] == 503, codes
+    busy = next(r for r in crowd if r.status_code == 503).json()
+    assert busy["error"].startswith("analysis worker busy: 1 job waiting") and "field" in busy
+    assert all(r.json()["fit_percent"]["x"] > 90 for r in crowd if r.status_code == 200)
+    assert slow.status_code == 503 and "longer than 0.2 s" in slow.json()["error"]
+    assert killed == 1
+    assert after.status_code == 200 and pid != first_pid   # a fresh worker took the next job
+
+
+def test_a_cancelled_request_stops_its_job(tmp_path, limits):
+    _good_recording(tmp_path)
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            await client.post("/api/recordings/good/model/compare", headers=AUTH)   # warm up
+            pid = analysis.worker().pid
+            request = asyncio.create_task(
+                client.post("/api/recordings/good/model/diagnose", headers=AUTH))
+            await until(lambda: analysis.worker().running, service)
+            request.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await request
+            await until(lambda: analysis.worker().replaced == 1, service)
+            queued = [asyncio.create_task(client.post(
+                "/api/recordings/good/model/diagnose", headers=AUTH)) for _ in range(2)]
+            await until(lambda: analysis.worker().running, service)
+            queued[1].cancel()                 # still waiting: it just leaves the queue
+            done = await queued[0]
+            return pid, done, analysis.worker().replaced
+
+    pid, done, replaced = run(scenario())
+    assert done.status_code == 200 and replaced == 1
