@@ -32,6 +32,13 @@ class UsageError(AntiswingError):
     """Raised by a command for a usage problem argparse could not see (exit status 2)."""
 
 
+def check_seed(seed: int | None, option: str = "--seed") -> int | None:
+    """A noise seed as numpy takes one: a non-negative integer (UsageError otherwise)."""
+    if seed is not None and seed < 0:
+        raise UsageError(f"{option} must be a non-negative integer, got {seed}")
+    return seed
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="antiswing",
@@ -68,6 +75,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             raise
         print(f"antiswing {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        if args.debug:
+            raise
+        print(f"antiswing {args.command}: error: out of memory (a recording or an argument "
+              "too large for this machine)", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130

@@ -27,6 +27,12 @@ class Observed:
         return float(value) if value is not None else float("nan")
 
 
+def _mean(values: np.ndarray, unit: str, where: str) -> str:
+    """'+0.12 V toward +x', or what the recording lacks: a mean of no samples is no number
+    (numpy would say nan and warn "Mean of empty slice")."""
+    return f"{values.mean():+.2f} {unit} {where}" if values.size else f"no samples {where}"
+
+
 def _missing_friction(series, residual, axis):
     """Per moving sample: (speed, missing friction [V]) — the residual drive force of the base
     model against the motion (friction the model lacks is a force against the motion)."""
@@ -42,8 +48,8 @@ def _asymmetric(spec, series, seen):
     more = "+" if dc > 0 else "−"
     v, missing = _missing_friction(series, seen.residual, spec.axis)
     return (f"residual {part} friction differs with the direction of motion (measured: "
-            f"{missing[v > 0].mean():+.2f} V moving toward +{spec.axis}, "
-            f"{missing[v < 0].mean():+.2f} V toward −{spec.axis}): Coulomb level "
+            f"{_mean(missing[v > 0], 'V', f'moving toward +{spec.axis}')}, "
+            f"{_mean(missing[v < 0], 'V', f'toward −{spec.axis}')}): Coulomb level "
             f"{abs(2 * dc):.2f} V and viscous {abs(2 * db):.2f} V/unit higher moving toward "
             f"{more}{spec.axis}: friction is direction-dependent, eq. (18)")
 
@@ -88,8 +94,8 @@ def _tilt(spec, series, seen):
     v = series.yd[:, 0]
     force = seen.residual[:, 0]
     return (f"residual trolley force is a constant {volts:+.2f} V toward {toward} whatever the "
-            f"speed and direction (measured: {force[v > STANDSTILL].mean():+.2f} V moving out, "
-            f"{force[v < -STANDSTILL].mean():+.2f} V moving in): gravity pulls along a jib tilted "
+            f"speed and direction (measured: {_mean(force[v > STANDSTILL], 'V', 'moving out')}, "
+            f"{_mean(force[v < -STANDSTILL], 'V', 'moving in')}): gravity pulls along a jib tilted "
             f"by {math.degrees(tilt):.2f}°")
 
 

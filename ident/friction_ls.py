@@ -67,10 +67,18 @@ def identify(series: Series, axis: str = "x", zero_band: float | None = None) ->
         raise IdentificationError(f"axis must be x or gamma, got {axis!r}")
     band = DEFAULT_ZERO_BAND[axis] if zero_band is None else float(zero_band)
     y, Phi = regression(series, axis, band)
-    theta, *_ = np.linalg.lstsq(Phi, y, rcond=None)  # Θ = (ΦᵀΦ)⁻¹ΦᵀY, solved stably
-    residual = y - Phi @ theta
-    dof = max(len(y) - len(theta), 1)
-    cov = np.linalg.pinv(Phi.T @ Phi) * (residual @ residual) / dof
+    if not (np.isfinite(y).all() and np.isfinite(Phi).all()):
+        raise IdentificationError(f"identify friction: the {axis} drive's regression is not "
+                                  "finite (the recording's motion is beyond what the model can "
+                                  "evaluate)")
+    try:
+        theta, *_ = np.linalg.lstsq(Phi, y, rcond=None)  # Θ = (ΦᵀΦ)⁻¹ΦᵀY, solved stably
+        residual = y - Phi @ theta
+        dof = max(len(y) - len(theta), 1)
+        cov = np.linalg.pinv(Phi.T @ Phi) * (residual @ residual) / dof
+    except np.linalg.LinAlgError as exc:
+        raise IdentificationError(f"identify friction: the least-squares problem of the {axis} "
+                                  f"drive cannot be solved ({exc})") from exc
     spread = np.linalg.norm(y - y.mean())
     fit = 100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 0 else 0.0
     return {

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 from scipy.signal import savgol_filter
 
-from antiswing.errors import IdentificationError
+from antiswing.errors import ConfigError, IdentificationError, InputError
 from antiswing.sim.params import CraneConfig
 from antiswing.sim.recording import read_recording
 
@@ -20,6 +20,9 @@ SMOOTH_WINDOW = 11
 SMOOTH_ORDER = 3
 JITTER = 0.25      # a sample interval more than 25 % off the median is a gap, not jitter
 MIN_SECONDS = 4.0  # two swing periods: less cannot separate swing from drive effects
+# Sample intervals the workbench can work with: rates are differences over dt, so a dt of
+# 1e-300 s overflows; beyond half a second a 2 s swing period has four samples.
+DT_RANGE = (1.0e-5, 0.5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +92,10 @@ def from_columns(columns: dict, config: CraneConfig | None, source: str = "recor
         raise IdentificationError(f"{source}: {seconds:.2f} s of data is too short to fit; "
                                   f"needs at least {min_seconds:g} s")
     dt = float(np.median(steps))
+    if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+        raise IdentificationError(f"{source}: the median sample interval is {dt:.3g} s; the "
+                                  f"workbench needs {DT_RANGE[0]:g}-{DT_RANGE[1]:g} s")
+    _check_effects(config, source)
     gap_after = np.append(np.abs(steps - dt) > JITTER * dt, False)
     L = data.pop("L", np.full(t.shape, config.crane.cable_length_m))
     extra = {k: np.asarray(v, dtype=float) for k, v in columns.items()
@@ -102,6 +109,18 @@ def from_columns(columns: dict, config: CraneConfig | None, source: str = "recor
     return Series(t=t, y=y, u=np.stack([data[c] for c in INPUTS], axis=1), L=L, config=config,
                   dt=dt, gap_after=gap_after, yd=yd, ydd=ydd, L_dot=L_dot, L_ddot=L_ddot,
                   extra=extra)
+
+
+def _check_effects(config: CraneConfig, source: str) -> None:
+    """The parameter file's `effects` section, checked against the vocabulary here, once: every
+    command refuses the same file (identify friction, which leaves effects out, ignored it)."""
+    from antiswing.sim.effects import specs_from_config
+
+    try:
+        specs_from_config(config.effects)
+    except (ConfigError, InputError) as exc:
+        raise IdentificationError(f"{source}: the parameter file's effects section: {exc}") \
+            from exc
 
 
 def _smoothed_rates(y: np.ndarray, dt: float, gap_after: np.ndarray

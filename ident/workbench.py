@@ -205,6 +205,9 @@ def on_recording(action: str, path, model: str = "", horizon_s: float = DEFAULT_
     specs = model_specs(model)
     series = load(path, config)
     _require_motion(series)
+    if horizon_s < series.dt:
+        raise InputError(f"horizon_s = {horizon_s:g} s is shorter than one sample "
+                         f"({series.dt:g} s)")
     if 2 * horizon_s > series.duration:
         raise InputError(f"horizon_s = {horizon_s:g} s leaves fewer than two windows in "
                          f"{series.duration:.1f} s of recording")

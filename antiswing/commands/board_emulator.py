@@ -7,7 +7,7 @@ import sys
 import threading
 import time
 
-from antiswing.cli import UsageError
+from antiswing.cli import UsageError, check_seed
 from antiswing.sim.effects import parse_effects
 from antiswing.sim.params import default_config, load_config
 
@@ -39,6 +39,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from antiswing.drivers.emulator import open_emulator
 
+    check_seed(args.seed)
     if not 1 <= args.watchdog_ms <= 1000:
         raise UsageError(f"--watchdog-ms must be in 1..1000, got {args.watchdog_ms}")
     if args.noise_counts and args.sensors == "ideal":

@@ -6,9 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from antiswing.cli import UsageError, print_json
+from antiswing.cli import UsageError, check_seed, print_json
 
 ACTIONS = ("compare", "diagnose", "fit", "effects", "excite")
+# An identification run needs about a minute; ten minutes of 100 Hz rows is already far more
+# than any fit uses, and simulating it takes minutes. (Unbounded, 1e9 s asked for 745 GiB.)
+EXCITE_SECONDS = (5.0, 600.0)
 
 
 def register(subparsers) -> None:
@@ -38,8 +41,11 @@ def register(subparsers) -> None:
     excite.add_argument("--hidden", default="", metavar="LIST",
                         help="effects the simulated crane has, at their typical values; "
                              "written nowhere in the recording (a blind test)")
-    excite.add_argument("--seconds", type=float, default=60.0, help="length of the run")
-    excite.add_argument("--seed", type=int, default=0, help="seed of the encoder noise")
+    excite.add_argument("--seconds", type=float, default=60.0,
+                        help=f"length of the run, {EXCITE_SECONDS[0]:g}-{EXCITE_SECONDS[1]:g} s "
+                             "(default 60: an identification run needs about a minute)")
+    excite.add_argument("--seed", type=int, default=0, metavar="N",
+                        help="seed of the encoder noise, a non-negative integer")
     parser.set_defaults(func=run)
 
 
@@ -153,8 +159,10 @@ def _excite(args) -> int:
 
     if args.out is None:
         raise UsageError("model excite needs --out REC.csv")
-    if not (args.seconds >= 5.0):
-        raise UsageError(f"--seconds must be at least 5, got {args.seconds}")
+    low, high = EXCITE_SECONDS
+    if not low <= args.seconds <= high:
+        raise UsageError(f"--seconds must be within {low:g}-{high:g} s, got {args.seconds:g}")
+    check_seed(args.seed)
     config = load_config(args.config) if args.config else default_config()
     hidden = parse_effects(args.hidden)
     columns = synth.generate(config, hidden, seconds=args.seconds, seed=args.seed)

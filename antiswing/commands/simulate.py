@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from antiswing import __version__
-from antiswing.cli import UsageError
+from antiswing.cli import UsageError, check_seed
 from antiswing.daemon.controllers import CONTROLLER_NAMES
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
@@ -50,6 +50,7 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_seed(args.seed)
     if args.inputs is None:
         if args.config is None:
             raise UsageError("--maneuver needs --config P.json")
