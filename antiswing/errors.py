@@ -79,3 +79,7 @@ class AnalysisTimeoutError(UnavailableError):
 
 class AnalysisCrashedError(UnavailableError):
     """The analysis worker process died during a job (killed, out of memory); it was replaced."""
+
+
+class AnalysisCancelledError(UnavailableError):
+    """An analysis was stopped before it finished: its caller gave up or the daemon shuts down."""

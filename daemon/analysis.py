@@ -24,7 +24,8 @@ import threading
 import time
 from pathlib import Path
 
-from antiswing.errors import AnalysisBusyError, AnalysisCrashedError, AnalysisTimeoutError
+from antiswing.errors import (AnalysisBusyError, AnalysisCancelledError, AnalysisCrashedError,
+                              AnalysisTimeoutError)
 from antiswing.jsonready import json_ready
 
 # Four waiting jobs are a minute or two of diagnoses on a 2-core machine: more means a client
@@ -111,10 +112,13 @@ class AnalysisWorker:
     def close(self) -> None:
         """Cancel what waits, stop what runs, end the worker process (the dispatcher does:
         it alone touches the process)."""
+        stopped = AnalysisCancelledError("the analysis was cancelled: the daemon shuts down")
         with self._wake:
             self._closed = True
-            for job in [*self._queue, *filter(None, [self._running])]:
-                job.abandon()
+            for job in self._queue:    # an error, not a cancel: callers in threads expect one
+                if not job.future.done():
+                    job.future.set_exception(stopped)
+            self._queue.clear()
             self._wake.notify()
         self._thread.join(10.0)
 
@@ -151,9 +155,9 @@ class AnalysisWorker:
                                        "starts with the next job") from exc
         deadline = time.monotonic() + self.timeout_s
         while not conn.poll(_POLL_S):
-            if job.abandoned.is_set():
+            if job.abandoned.is_set() or self._closed:
                 self._replace()
-                raise concurrent.futures.CancelledError()
+                raise AnalysisCancelledError("the analysis was cancelled before it finished")
             if time.monotonic() > deadline:
                 self._replace()
                 raise AnalysisTimeoutError(

@@ -79,11 +79,11 @@ def _good_recording(folder, name="good", seconds=8.0):
 
 def _cell(path, line, column, value):
     """The recording with one cell replaced (line as the file numbers them)."""
-    lines = path.read_text().split("\n")
-    cells = lines[line - 1].split(",")
-    cells[lines[0].split(",").index(column)] = value
-    lines[line - 1] = ",".join(cells)
-    path.write_text("\n".join(lines))
+    text = path.read_text().split("\n")
+    index = text[0].split(",").index(column)
+    text[line - 1] = ",".join(value if i == index else cell
+                              for i, cell in enumerate(text[line - 1].split(",")))
+    path.write_text("\n".join(text))
 
 
 @pytest.fixture()
