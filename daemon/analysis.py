@@ -9,8 +9,9 @@ of arrival, and the web side awaits it. Three bounds keep one job from holding u
   (AnalysisBusyError, 503 "busy") instead of waiting for minutes;
 - a job running longer than `timeout_s` (counted from when the worker takes it) has its
   worker process killed, and the next job gets a fresh one (AnalysisTimeoutError, 503);
-- a job whose caller gives up (its asyncio task is cancelled) leaves the queue, or, when it is
-  already running, is stopped the same way: nobody waits for a result nobody wants.
+- a job whose caller gives up (its asyncio task is cancelled, or its HTTP client closes the
+  connection) leaves the queue, or, when it is already running, is stopped the same way:
+  nobody waits for a result nobody wants.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import signal
 import threading
 import time
 from pathlib import Path
+from typing import Awaitable, Callable
 
 from antiswing.errors import (AnalysisBusyError, AnalysisCancelledError, AnalysisCrashedError,
                               AnalysisTimeoutError)
@@ -35,6 +37,8 @@ MAX_QUEUED = 4
 # loads numba's cached kernels in a few more; five minutes is far beyond any sound job.
 TIMEOUT_S = 300.0
 _POLL_S = 0.05   # how often the dispatcher looks for a time-out or a cancel while a job runs
+_WATCH_S = 0.5   # how often a waiting request asks whether its client is still there
+Gone = Callable[[], Awaitable[bool]] | None
 
 
 def _serve(conn) -> None:
@@ -259,24 +263,32 @@ def submit(fn, *args) -> concurrent.futures.Future:
     return worker().submit(fn, *args).future
 
 
-async def run(fn, *args):
-    """Await fn(*args) in the worker; cancelling the awaiting task cancels the job."""
+async def run(fn, *args, gone: Gone = None):
+    """Await fn(*args) in the worker. Cancelling the awaiting task cancels the job, and so does
+    `gone()` turning true (an HTTP client that closed its connection: the server does not
+    cancel a request handler for that), looked at every _WATCH_S."""
     job = worker().submit(fn, *args)
+    result = asyncio.wrap_future(job.future)
     try:
-        return await asyncio.wrap_future(job.future)
-    except asyncio.CancelledError:
+        while gone is not None and not (await asyncio.wait({result}, timeout=_WATCH_S))[0]:
+            if await gone():
+                raise AnalysisCancelledError("the client went away; its analysis was stopped")
+        return await result
+    except (asyncio.CancelledError, AnalysisCancelledError):
+        result.cancel()    # nobody will read the job's outcome: let it go unreported
         job.abandon()
         raise
 
 
-async def workbench(action: str, path: Path, model: str, horizon_s: float) -> dict:
+async def workbench(action: str, path: Path, model: str, horizon_s: float,
+                    gone: Gone = None) -> dict:
     """`model compare|diagnose|fit` on a recording: the CLI's --json document."""
-    return await run(_workbench, action, str(path), model, horizon_s)
+    return await run(_workbench, action, str(path), model, horizon_s, gone=gone)
 
 
-async def friction(path: Path, axis: str, zero_band: float | None) -> dict:
+async def friction(path: Path, axis: str, zero_band: float | None, gone: Gone = None) -> dict:
     """`identify friction` on a recording: the paper's least-squares estimate (23)-(25)."""
-    return await run(friction_job, str(path), axis, zero_band)
+    return await run(friction_job, str(path), axis, zero_band, gone=gone)
 
 
 async def effects() -> dict:

@@ -249,19 +249,21 @@ def _analysis_routes(app: FastAPI, service: CraneService, auth: Auth, reader) ->
         return service.recorder.path_of(name)
 
     @app.post("/api/recordings/{name}/model/{action}")
-    async def model(name: str, action: Literal["compare", "diagnose", "fit"],
+    async def model(name: str, action: Literal["compare", "diagnose", "fit"], request: Request,
                     body: schemas.WorkbenchBody | None = None,
                     authorization: str | None = Header(None)) -> dict[str, Any]:
         body = body or schemas.WorkbenchBody()
         path = finished(name, authorization)
-        return await analysis.workbench(action, path, body.model, body.horizon_s)
+        return await analysis.workbench(action, path, body.model, body.horizon_s,
+                                        gone=request.is_disconnected)
 
     @app.post("/api/recordings/{name}/friction")
-    async def friction(name: str, body: schemas.FrictionBody | None = None,
+    async def friction(name: str, request: Request, body: schemas.FrictionBody | None = None,
                        authorization: str | None = Header(None)) -> dict[str, Any]:
         body = body or schemas.FrictionBody()
         path = finished(name, authorization)
-        return await analysis.friction(path, body.axis, body.zero_band)
+        return await analysis.friction(path, body.axis, body.zero_band,
+                                       gone=request.is_disconnected)
 
     @app.get("/api/effects", dependencies=[Depends(reader)])
     async def effects() -> dict[str, Any]:

@@ -2,11 +2,14 @@
 
 import asyncio
 import os
+import socket
+import time
 
+import httpx
 import pytest
 
 from antiswing.daemon import analysis
-from daemon_harness import AUTH, api, make_service, ticks, until
+from daemon_harness import AUTH, TOKEN, api, make_service, ticks, until
 
 
 def run(coro):
@@ -138,6 +141,8 @@ def test_bad_files_in_the_data_folder_are_refused_and_the_worker_goes_on(data_di
                              await client.post(f"{base}/friction", headers=AUTH)]
                 if name not in ("huge_x", "huge_u"):
                     out[name].append(await client.get(f"{base}/sidecar"))
+                if name in ("folder", "pipe"):
+                    out[name].append(await client.get(base))          # the download
             good = await client.post("/api/recordings/good/model/compare", headers=AUTH)
             newline = await client.get("/api/recordings/good%0A/sidecar")
             return listing, out, good, newline
@@ -216,3 +221,32 @@ def test_a_cancelled_request_stops_its_job(tmp_path, limits):
 
     pid, done, replaced = run(scenario())
     assert done.status_code == 200 and replaced == 1
+
+
+def _wait_for(predicate, what, limit_s=60.0):
+    """Poll until predicate() holds (a guard against hanging, not a performance bound)."""
+    deadline = time.monotonic() + limit_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"{what} did not happen"
+        time.sleep(0.02)
+
+
+@pytest.mark.integration
+def test_a_client_that_hangs_up_on_a_real_server_stops_its_job(tmp_path, limits):
+    """uvicorn does not cancel a handler whose client left; the route notices the disconnect
+    and the worker stops the job instead of finishing a diagnose nobody reads."""
+    from antiswing.daemon.loop import RealClock
+    from antiswing.daemon.server import BackgroundServer
+
+    _good_recording(tmp_path)
+    service = make_service(tmp_path, clock=RealClock())
+    with BackgroundServer(service, TOKEN) as server:
+        sock = socket.create_connection((server.host, server.port))
+        sock.sendall((f"POST /api/recordings/good/model/diagnose HTTP/1.1\r\nHost: daemon\r\n"
+                      f"Authorization: Bearer {TOKEN}\r\nContent-Length: 0\r\n\r\n").encode())
+        _wait_for(lambda: analysis.worker().running, "the job's start")
+        sock.close()                                   # the client hangs up mid-diagnose
+        _wait_for(lambda: analysis.worker().replaced == 1, "the job's stop")
+        with httpx.Client(base_url=server.url, timeout=120) as client:
+            after = client.post("/api/recordings/good/model/compare", headers=AUTH)
+    assert after.status_code == 200, after.text
