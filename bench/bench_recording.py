@@ -73,7 +73,7 @@ def bench_read(folder: Path) -> None:
 
 def bench_writer(folder: Path) -> None:
     rows = [dict(zip(REQUIRED_COLUMNS + EXTRAS, values))
-            for values in np.random.default_rng(1).normal(size=(2000, 12)).tolist()]
+            for values in np.random.default_rng(1).normal(scale=0.3, size=(2000, 12)).tolist()]
     for k, row in enumerate(rows):
         row["t"] = 0.01 * k
 

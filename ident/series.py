@@ -8,6 +8,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from antiswing.errors import ConfigError, IdentificationError, InputError
+from antiswing.sim.effects import specs_from_config
 from antiswing.sim.params import CraneConfig
 from antiswing.sim.recording import read_recording
 
@@ -114,8 +115,6 @@ def from_columns(columns: dict, config: CraneConfig | None, source: str = "recor
 def _check_effects(config: CraneConfig, source: str) -> None:
     """The parameter file's `effects` section, checked against the vocabulary here, once: every
     command refuses the same file (identify friction, which leaves effects out, ignored it)."""
-    from antiswing.sim.effects import specs_from_config
-
     try:
         specs_from_config(config.effects)
     except (ConfigError, InputError) as exc:

@@ -8,6 +8,8 @@ open and at close.
 Reading: every defect is an error naming the file, the line and the column, except a torn last
 line, which a crash leaves behind: it is dropped with a warning. Required columns must be finite;
 extra columns may hold NaN ("no value at this sample", e.g. a reference when there is none).
+Known columns must stay within a plausible magnitude (MAGNITUDE_LIMITS), on writing too. Only
+regular files are opened, and the sidecar's JSON nesting is bounded (antiswing.files).
 """
 
 from __future__ import annotations
