@@ -103,6 +103,8 @@ class AnalysisWorker:
     def submit(self, fn, *args) -> _Job:
         """Queue fn(*args); AnalysisBusyError when `max_queued` jobs already wait."""
         with self._wake:
+            if self._closed:
+                raise AnalysisCancelledError("the analysis worker is closed")
             waiting = sum(not job.future.cancelled() for job in self._queue)
             if waiting >= self.max_queued:
                 raise AnalysisBusyError(f"analysis worker busy: {waiting} job"
@@ -170,7 +172,8 @@ class AnalysisWorker:
         try:
             ok, value = conn.recv()
         except (EOFError, OSError) as exc:
-            code = self._process.exitcode if self._process is not None else None
+            self._process.join(1.0)
+            code = self._process.exitcode
             self._replace()
             raise AnalysisCrashedError(f"the analysis worker died during the job (exit code "
                                        f"{code}); a new one starts with the next job") from exc
