@@ -9,8 +9,8 @@ from pathlib import Path
 from antiswing.cli import UsageError, check_seed, print_json
 
 ACTIONS = ("compare", "diagnose", "fit", "effects", "excite")
-# An identification run needs about a minute; ten minutes of 100 Hz rows is already far more
-# than any fit uses, and simulating it takes minutes. (Unbounded, 1e9 s asked for 745 GiB.)
+# An identification run needs about a minute; ten minutes (60 000 rows, a 10 MB file, half a
+# minute to simulate) is far more than any fit uses. Unbounded, 1e9 s asked for 745 GiB.
 EXCITE_SECONDS = (5.0, 600.0)
 
 
