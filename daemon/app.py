@@ -196,8 +196,8 @@ def _motion_routes(app: FastAPI, service: CraneService, operator, reader) -> Non
 
     @app.put("/api/controller", dependencies=[Depends(operator)])
     async def set_controller(body: schemas.ControllerBody) -> dict[str, Any]:
-        # built in a worker thread: designing a delay or fuzzy law must not stall the tick
-        controller = await asyncio.to_thread(service.build_controller, body.name, body.params)
+        # designed in a worker process: a delay or fuzzy design in a thread stalls the tick
+        controller = await service.design_controller(body.name, body.params)
         return await service.call(service.cmd_controller, body.name, body.params, controller)
 
     @app.put("/api/crane", dependencies=[Depends(operator)])
@@ -206,8 +206,10 @@ def _motion_routes(app: FastAPI, service: CraneService, operator, reader) -> Non
         if not changes:
             raise InputError("body: give cable_length_m and/or load_mass_kg")
         config = service.config.replace_crane(**changes)
-        controller = await asyncio.to_thread(service.build_controller, service.controller_name,
-                                             service.controller_params, config)
+        # refused before seconds of design when the crane moves; checked again when applied
+        await service.call(service.check_crane_change)
+        controller = await service.design_controller(service.controller_name,
+                                                     service.controller_params, config)
         return await service.call(service.cmd_crane, config, controller)
 
 

@@ -23,6 +23,8 @@ from typing import Awaitable, Callable
 
 import numpy as np
 
+from antiswing.daemon.logthrottle import LogThrottle
+
 log = logging.getLogger("antiswing.daemon.loop")
 
 PERIOD_S = 0.01
@@ -98,6 +100,7 @@ class ControlLoop:
                  on_error: Callable[[BaseException], Awaitable[None]] | None = None) -> None:
         self.step, self.clock, self.period = step, clock or RealClock(), period_s
         self.on_error = on_error
+        self.throttle = LogThrottle(log)
         self.reset_stats()
         self.errors = 0
         self.tick = 0
@@ -144,10 +147,20 @@ class ControlLoop:
             await self.step(self.tick)
         except Exception as exc:   # the loop outlives any one tick: it must keep the crane safe
             self.errors += 1
-            log.exception("tick %d failed", self.tick)
-            if self.on_error is not None:
-                await self.on_error(exc)
+            await self._failed(exc)
         self.tick += 1
+
+    async def _failed(self, exc: Exception) -> None:
+        """Hand a failed tick to `on_error`, which reports it; without one (or when it fails
+        too) log it, the same failure at most a few times (it may recur every tick)."""
+        if self.on_error is not None:
+            try:
+                await self.on_error(exc)
+                return
+            except Exception as handler_exc:   # the handler's failure is worth a line too
+                exc = handler_exc
+        self.throttle.log(logging.ERROR, _failure_kind(exc), "tick %d failed: %r", self.tick,
+                          exc, exc_info=exc)
 
     def _next_index(self, start: float, index: int) -> int:
         """The next deadline on the grid. A tick that ended past it is an overrun (counted,
@@ -158,8 +171,9 @@ class ControlLoop:
         self.overruns += 1
         missed = math.floor(late / self.period)
         self.missed_ticks += missed
-        log.warning("overrun at tick %d: ended %.2f ms past the next deadline, %d tick(s) "
-                    "skipped", self.tick - 1, late * 1e3, missed)
+        self.throttle.log(logging.WARNING, "overrun", "overrun at tick %d: ended %.2f ms past "
+                          "the next deadline, %d tick(s) skipped", self.tick - 1, late * 1e3,
+                          missed)
         return index + 1 + missed
 
     def stats(self) -> dict:
@@ -168,3 +182,12 @@ class ControlLoop:
                 "errors": self.errors,
                 "lateness_ms": self.lateness.summary(), "jitter_ms": self.jitter.summary(),
                 "compute_ms": self.compute.summary()}
+
+
+def _failure_kind(exc: BaseException) -> tuple[str, str, int]:
+    """What makes two failures "the same": the exception type and where it was raised."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    where = (tb.tb_frame.f_code.co_filename, tb.tb_lineno) if tb else ("", 0)
+    return type(exc).__name__, *where

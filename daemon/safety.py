@@ -6,21 +6,45 @@ reference's rates to zero and holds position under control. Both are latched: mo
 are refused until an explicit reset. An emergency stop overrides a protective one, never the
 other way round.
 
-Limits are checked twice: a planned motion that would leave the soft limits is refused before
-it starts (InfeasibleError naming the limit), and each measured sample is checked against the
-limits widened by a trip margin (a tracking overshoot of a few millimetres is not a fault). The
-trip is edge-triggered: once reset, the operator can move the crane back inside.
+Limits are checked three ways: a planned motion that would leave the soft limits is refused
+before it starts (InfeasibleError naming the limit); each measured sample is checked against the
+limits widened by a trip margin (a tracking overshoot of a few millimetres is not a fault); and
+the point where the drive would come to rest is checked too. That last check is what makes a
+soft limit hold at speed: a trolley at 3 m/s needs 0.9 m to stop at the protective stop's
+5 m/s², so a limit that trips only when crossed is 0.9 m too late. A trolley that can no longer
+stop inside a limit at the protective stop's deceleration trips that stop (the drive brakes it:
+an emergency stop would cut the drive and let it coast), and the output guard never pushes
+toward a limit the drive could no longer stop before. The trips are edge-triggered: once
+reset, the operator can move the crane back inside.
+
+The same measurements say whether the crane is at rest, which a new crane configuration needs
+(a controller redesigned for another load, switched in under a swinging one, is how a 10 t load
+setting drove the trolley into its end stops).
 """
 
 from __future__ import annotations
 
+import collections
 import enum
+import math
 import threading
 import time
 
+import numpy as np
+
+from antiswing.daemon.controllers import Differentiator
 from antiswing.drivers.base import Sample
-from antiswing.errors import InfeasibleError, SafetyError
-from antiswing.sim.params import Limits
+from antiswing.errors import ConflictError, InfeasibleError, SafetyError
+from antiswing.sim.params import CraneConfig, Limits
+
+# A protective stop decelerates at this fraction of the drive's authority (Km · V_limit): the
+# rest of the voltage is left to the feedback that makes the crane follow the ramp.
+STOP_AUTHORITY = 0.5
+# "At rest" over the last swing period: the drives moved less than this, and the load swings
+# with less than this amplitude (half its peak-to-peak, so a swing-encoder offset does not count).
+REST_TRAVEL_X_M = 0.005
+REST_TRAVEL_GAMMA_RAD = 0.01
+REST_SWING_RAD = 0.02
 
 
 class StopKind(str, enum.Enum):
@@ -28,17 +52,73 @@ class StopKind(str, enum.Enum):
     PROTECTIVE = "protective"
 
 
+class MotionEstimate:
+    """Rates of the measured trolley and jib positions (the controller's filtered backward
+    difference) and the samples of the last `window_s`, for the rest check."""
+
+    def __init__(self, window_s: float, rate_filter_s: float = 0.02) -> None:
+        self.window_s = window_s
+        self._rate_x, self._rate_gamma = Differentiator(rate_filter_s), \
+            Differentiator(rate_filter_s)
+        self.recent: collections.deque = collections.deque()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the past (a re-opened driver may report from elsewhere, on a new clock)."""
+        self._rate_x.reset()
+        self._rate_gamma.reset()
+        self.recent.clear()
+        self.x_dot = self.gamma_dot = 0.0
+        self._t: float | None = None
+
+    def add(self, s: Sample) -> None:
+        if not s.is_finite() or (self._t is not None and s.t <= self._t):
+            return
+        self._t = s.t
+        self.x_dot = self._rate_x.update(s.t, s.x)
+        self.gamma_dot = self._rate_gamma.update(s.t, s.gamma)
+        self.recent.append((s.t, s.x, s.gamma, s.phi, s.theta))
+        while self.recent[0][0] < s.t - self.window_s:
+            self.recent.popleft()
+
+    def covered_s(self) -> float:
+        return self.recent[-1][0] - self.recent[0][0] if self.recent else 0.0
+
+    def spans(self) -> tuple[float, float, float]:
+        """Travel of x and γ over the window, and the swing amplitude (max of φ, θ)."""
+        window = np.asarray(self.recent)
+        ptp = np.ptp(window, axis=0)
+        return float(ptp[1]), float(ptp[2]), float(max(ptp[3], ptp[4]) / 2.0)
+
+
 class Safety:
     def __init__(self, limits: Limits, margin_x_m: float = 0.02,
-                 margin_gamma_rad: float = 0.05) -> None:
+                 margin_gamma_rad: float = 0.05,
+                 stop_decel: tuple[float, float] = (math.inf, math.inf),
+                 rest_window_s: float = 2.0) -> None:
         self.limits = limits
         self.margin_x, self.margin_gamma = margin_x_m, margin_gamma_rad
+        self.stop_decel = stop_decel
+        self.motion = MotionEstimate(rest_window_s)
         self._lock = threading.Lock()   # trip() is called from the web thread and the tick
         self.kind: StopKind | None = None
         self.reason = ""
         self.since: float | None = None
         self.trips = 0
         self._outside_kind: StopKind | None = None
+
+    @classmethod
+    def for_config(cls, config: CraneConfig) -> "Safety":
+        safety = cls(config.limits)
+        safety.configure(config)
+        return safety
+
+    def configure(self, config: CraneConfig) -> None:
+        """Take the stop deceleration and the rest window from (new) crane parameters."""
+        crane = config.crane
+        self.stop_decel = (STOP_AUTHORITY * crane.motor_gain_x * crane.voltage_limit_v,
+                           STOP_AUTHORITY * crane.motor_gain_gamma * crane.voltage_limit_v)
+        self.motion.window_s = crane.swing_period_s
 
     # --- the latch --------------------------------------------------------------------------
     @property
@@ -74,8 +154,9 @@ class Safety:
     # --- limits on measured samples ----------------------------------------------------------
     def violation(self, sample: Sample) -> tuple[StopKind, str] | None:
         """A stop to latch for this sample, on the transition from inside the limits to outside
-        (or to a violation of a stronger kind)."""
-        found = self._outside(sample)
+        (or to a violation of a stronger kind). Call once per sample: it tracks the rates."""
+        self.motion.add(sample)
+        found = self._outside(sample) or self._cannot_stop(sample)
         was, self._outside_kind = self._outside_kind, found[0] if found else None
         return found if found is not None and found[0] is not was else None
 
@@ -95,15 +176,59 @@ class Safety:
                                          f"beyond swing_max_rad = {lim.swing_max_rad}")
         return None
 
+    def stop_points(self, s: Sample) -> tuple[float, float]:
+        """Where x and γ would come to rest at the stop deceleration: p + v|v| / (2 a)."""
+        m, (a_x, a_g) = self.motion, self.stop_decel
+        return (s.x + m.x_dot * abs(m.x_dot) / (2.0 * a_x),
+                s.gamma + m.gamma_dot * abs(m.gamma_dot) / (2.0 * a_g))
+
+    def _cannot_stop(self, s: Sample) -> tuple[StopKind, str] | None:
+        lim, m = self.limits, self.motion
+        stop_x, stop_g = self.stop_points(s)
+        if not lim.x_min_m - self.margin_x <= stop_x <= lim.x_max_m + self.margin_x:
+            return StopKind.PROTECTIVE, (
+                f"x = {s.x:.4f} m at {m.x_dot:+.3f} m/s cannot stop inside the limits "
+                f"[{lim.x_min_m}, {lim.x_max_m}] m (it would stop at {stop_x:.4f} m)")
+        if not lim.gamma_min_rad - self.margin_gamma <= stop_g <= lim.gamma_max_rad + \
+                self.margin_gamma:
+            return StopKind.PROTECTIVE, (
+                f"gamma = {s.gamma:.4f} rad at {m.gamma_dot:+.3f} rad/s cannot stop inside the "
+                f"limits [{lim.gamma_min_rad}, {lim.gamma_max_rad}] rad (it would stop at "
+                f"{stop_g:.4f} rad)")
+        return None
+
     def guard_output(self, sample: Sample, u_x: float, u_gamma: float) -> tuple[float, float]:
-        """No drive output that pushes further out once a soft limit is passed."""
+        """No drive output that pushes toward a soft limit the axis would not stop before
+        (its stop point is at or past it), nor further out once it is passed."""
         lim = self.limits
-        if (sample.x >= lim.x_max_m and u_x > 0) or (sample.x <= lim.x_min_m and u_x < 0):
+        stop_x, stop_g = self.stop_points(sample)
+        if (max(sample.x, stop_x) >= lim.x_max_m and u_x > 0) or \
+                (min(sample.x, stop_x) <= lim.x_min_m and u_x < 0):
             u_x = 0.0
-        if (sample.gamma >= lim.gamma_max_rad and u_gamma > 0) or \
-                (sample.gamma <= lim.gamma_min_rad and u_gamma < 0):
+        if (max(sample.gamma, stop_g) >= lim.gamma_max_rad and u_gamma > 0) or \
+                (min(sample.gamma, stop_g) <= lim.gamma_min_rad and u_gamma < 0):
             u_gamma = 0.0
         return u_x, u_gamma
+
+    # --- at rest -------------------------------------------------------------------------------
+    def require_at_rest(self, action: str) -> None:
+        """Refuse (409) unless, over the last swing period, the drives stood still and the load
+        hung (nearly) plumb."""
+        m = self.motion
+        if m.covered_s() < 0.95 * m.window_s:
+            raise ConflictError(f"cannot {action}: the crane has not been measured at rest for a "
+                                f"swing period ({m.window_s:.2f} s) yet")
+        travel_x, travel_g, swing = m.spans()
+        moving = [f"{name} {value:.4f} {unit}" for name, value, unit, limit in (
+            ("trolley travel", travel_x, "m", REST_TRAVEL_X_M),
+            ("jib travel", travel_g, "rad", REST_TRAVEL_GAMMA_RAD),
+            ("swing amplitude", swing, "rad", REST_SWING_RAD)) if value > limit]
+        if moving:
+            raise ConflictError(
+                f"cannot {action} while the crane moves ({', '.join(moving)} over the last "
+                f"{m.window_s:.2f} s; at rest means under {REST_TRAVEL_X_M} m, "
+                f"{REST_TRAVEL_GAMMA_RAD} rad and a swing under {REST_SWING_RAD} rad): wait, "
+                "damp the swing, or POST /api/driver/disable first")
 
     # --- limits on planned motion ------------------------------------------------------------
     def check_travel(self, x_lo: float, x_hi: float, g_lo: float, g_hi: float,

@@ -19,13 +19,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from antiswing import __version__
-from antiswing.daemon import planning
-from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
-
-# The daemon holds, decelerates and jogs through the controller's position feedback: the
-# feed-forward law `none` has none (under friction compensation a "held" jib kept slewing), so
-# it exists for offline simulation only.
-DAEMON_CONTROLLERS = tuple(name for name in CONTROLLER_NAMES if name != "none")
+from antiswing.daemon import design_worker, planning
+from antiswing.daemon.controllers import make_controller
+from antiswing.daemon.design_worker import DAEMON_CONTROLLERS
 from antiswing.daemon.loop import PERIOD_S, ControlLoop
 from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
 from antiswing.daemon.recorder import Recorder
@@ -33,7 +29,7 @@ from antiswing.daemon.runs import RunBook
 from antiswing.jsonready import json_ready
 from antiswing.daemon.safety import Safety, StopKind
 from antiswing.daemon.telemetry import TelemetryHub
-from antiswing.drivers.base import Driver, DriverState, Sample
+from antiswing.drivers.base import Driver, DriverState, Sample, Status
 from antiswing.errors import ConflictError, DriverError, InputError
 from antiswing.sim.params import CraneConfig
 
@@ -48,7 +44,7 @@ class CraneService:
                  clock=None, period_s: float = PERIOD_S, controller: str = "pd",
                  controller_params: dict[str, float] | None = None) -> None:
         self.driver, self.config = driver, config
-        self.safety = Safety(config.limits)
+        self.safety = Safety.for_config(config)
         self.recorder = Recorder(data_dir)
         self.telemetry = TelemetryHub(rate_hz=1.0 / period_s)
         self.runs = RunBook(self.recorder, on_end=self._run_ended)
@@ -56,6 +52,10 @@ class CraneService:
         self.loop = ControlLoop(self._tick, clock, period_s, on_error=self._on_tick_error)
         self.controller_name, self.controller_params = controller, dict(controller_params or {})
         self.controller = self.build_controller(controller, self.controller_params)
+        # How PUT /api/controller and /api/crane get a controller: designed in a worker process
+        # (an async callable (name, params, config) -> controller; the benchmark swaps it).
+        self.designer = design_worker.build
+        self.fault: dict[str, Any] | None = None   # what stopped the loop stepping the driver
         self._commands: collections.deque = collections.deque()
         self.motion = None
         self.motion_t0 = 0.0
@@ -88,8 +88,26 @@ class CraneService:
                 future.set_exception(DriverError("the daemon is shutting down"))
 
     async def _on_tick_error(self, exc: BaseException) -> None:
-        self.safety.trip(StopKind.EMERGENCY, f"internal error in the control loop: {exc!r}")
-        await self.driver.safe_stop()
+        await self._enter_fault(f"internal error in the control loop: {exc!r}", exc)
+
+    async def _enter_fault(self, cause: str, exc: BaseException | None = None) -> None:
+        """Fail once: outputs zero, e-stop latched, run and recording closed with the cause,
+        one log line; the loop keeps beating but no longer steps the driver (see _tick) until
+        POST /api/reset re-opens it. A failure that recurs every tick would otherwise log,
+        trip and fail again a hundred times a second."""
+        if self.fault is not None:
+            return
+        self.fault = {"reason": cause, "since": time.time(), "tick": self.loop.tick}
+        self.safety.trip(StopKind.EMERGENCY, f"fault: {cause}")
+        try:
+            await self.driver.safe_stop()
+        except Exception as stop_exc:   # a driver that cannot even stop: nothing more to do
+            cause = f"{cause}; safe stop failed too: {stop_exc!r}"
+        self._set_motion(None, 0.0, f"fault: {cause}")
+        if self.recorder.active is not None:
+            self.recorder.stop(error=f"fault: {cause}")
+        log.error("FAULT: %s; outputs zero, emergency stop latched, the driver is no longer "
+                  "stepped: POST /api/reset re-opens it", cause, exc_info=exc)
 
     # --- commands ----------------------------------------------------------------------------
     def submit(self, fn: Callable, *args) -> concurrent.futures.Future:
@@ -130,6 +148,9 @@ class CraneService:
     # --- the tick ------------------------------------------------------------------------------
     async def _tick(self, k: int) -> None:
         await self._run_commands()
+        if self.fault is not None:   # the failed driver is left alone until a reset
+            self._emit_without_sample()
+            return
         sample = await self._read()
         if sample is None:
             self._emit_without_sample()
@@ -143,22 +164,21 @@ class CraneService:
 
     async def _read(self) -> Sample | None:
         if self.driver.state is DriverState.FAULT:
+            await self._enter_fault(f"driver in fault: {self.driver.fault_reason}")
             return None
         try:
             return await self.driver.read()
         except DriverError as exc:
-            self.stop_now(StopKind.EMERGENCY, f"driver link lost: {exc}")
-            await self.driver.safe_stop()
-            self.runs.abort(f"driver link lost: {exc}")
+            await self._enter_fault(f"driver link lost: {exc}")
             return None
 
     async def _actuate(self, sample: Sample) -> tuple[tuple[float, float], Reference | None]:
         if self.safety.emergency or self.driver.state is not DriverState.ENABLED:
             if self.driver.state is DriverState.ENABLED:
                 await self.driver.safe_stop()
-            if self.safety.emergency:
-                self.runs.abort(f"emergency stop: {self.safety.reason}")
-            self.motion = None
+            why = f"emergency stop: {self.safety.reason}" if self.safety.emergency \
+                else f"drives {self.driver.state.value}"
+            self._set_motion(None, sample.t, why)
             return (0.0, 0.0), None
         if self.safety.latched and not isinstance(self.motion, Decelerate):
             self._begin_protective_stop(sample)
@@ -173,15 +193,19 @@ class CraneService:
         return u, ref
 
     def _begin_protective_stop(self, sample: Sample) -> None:
-        self.runs.abort(f"protective stop: {self.safety.reason}")
         start = self.last_reference or Reference(sample.x, sample.gamma)
-        crane = self.config.crane
-        # Half the drive's authority: enough to stop quickly, with margin left for the feedback.
-        decel_x = 0.5 * crane.motor_gain_x * crane.voltage_limit_v
-        decel_g = 0.5 * crane.motor_gain_gamma * crane.voltage_limit_v
-        self._set_motion(Decelerate(start, decel_x, decel_g), sample.t)
+        self._set_motion(Decelerate(start, *self.safety.stop_decel), sample.t,
+                         f"protective stop: {self.safety.reason}")
 
-    def _set_motion(self, motion, t: float) -> None:
+    def _set_motion(self, motion, t: float,
+                    ending: str = "its motion was replaced") -> None:
+        """Follow `motion` from time t (None: hold wherever the crane is at the next tick).
+        Replacing the motion of a run ends the run, aborted for `ending`: every path that
+        takes the crane off a run's motion goes through here, so no run is left "running"
+        with nothing moving it."""
+        run = self.runs.active
+        if run is not None and self.motion is run.motion and motion is not run.motion:
+            self.runs.abort(ending)
         self.motion, self.motion_t0 = motion, t
 
     def _emit(self, sample: Sample, u: tuple[float, float], ref: Reference | None) -> None:
@@ -207,21 +231,25 @@ class CraneService:
         self.seq += 1
         frame = dict.fromkeys(("t", "x", "gamma", "phi", "theta", "u_x", "u_gamma", "L",
                                "x_ref", "gamma_ref", "x_ref_dot", "gamma_ref_dot"))
-        frame.update(seq=self.seq, flags=int(self.driver.status()), wall=time.time(),
+        flags = self.driver.status() | (Status.FAULT if self.fault else Status(0))
+        frame.update(seq=self.seq, flags=int(flags), wall=time.time(),
                      mode=self.mode, stop=self.safety.kind.value if self.safety.kind else None)
         self.telemetry.publish(frame)
 
     def _advance_run(self, sample: Sample) -> None:
-        if self.runs.active is None or self.motion is not self.runs.active.motion:
+        run = self.runs.active
+        if run is None:
             return
-        if self.motion.done(sample.t - self.motion_t0):
+        if self.motion is not run.motion:   # not reachable through _set_motion: a safety net
+            self.runs.abort("the run's motion was replaced")
+        elif self.motion.done(sample.t - self.motion_t0):
             end = self.motion.reference(sample.t - self.motion_t0)
-            self._set_motion(Hold(end.x, end.gamma), sample.t)
             self.runs.finish(sample.t)
+            self._set_motion(Hold(end.x, end.gamma), sample.t)
 
     @property
     def mode(self) -> str:
-        if self.driver.state is DriverState.FAULT:
+        if self.fault is not None or self.driver.state is DriverState.FAULT:
             return "fault"
         if self.safety.emergency:
             return "emergency_stop"
@@ -236,20 +264,39 @@ class CraneService:
             await self.driver.reset_fault()
         await self.driver.enable()
         self.controller.reset()
-        self.motion = None   # the next tick holds wherever the crane is
+        # the next tick holds wherever the crane is
+        self._set_motion(None, 0.0, "the drives were enabled again during the run")
         return {"driver": self.driver.state.value}
 
     async def cmd_disable(self) -> dict:
-        self.runs.abort("drives disabled")
+        self._set_motion(None, 0.0, "drives disabled")
         await self.driver.disable()
-        self.motion = None
         return {"driver": self.driver.state.value}
 
-    def cmd_reset(self) -> dict:
-        was = self.safety.describe()
+    async def cmd_reset(self) -> dict:
+        """Clear the latched stop; after a fault, first re-open the driver (DriverError, and
+        the fault stays, when it cannot be)."""
+        was, fault = self.safety.describe(), self.fault
+        if fault is not None or self.driver.state is DriverState.FAULT:
+            await self._reopen_driver()
+            self.fault = None
+            log.warning("fault cleared by reset: the driver is open again (%s)",
+                        (fault or {}).get("reason") or self.driver.name)
         self.safety.reset()
-        self.motion = None if self.driver.state is DriverState.ENABLED else self.motion
-        return {"reset": was}
+        if self.driver.state is DriverState.ENABLED:
+            self._set_motion(None, 0.0, "reset during the run")
+        return {"reset": was, "fault": fault, "driver": self.driver.state.value}
+
+    async def _reopen_driver(self) -> None:
+        if self.driver.state is DriverState.FAULT:
+            await self.driver.reset_fault()
+        else:   # an exception in the tick: the driver's own state is not to be trusted either
+            await self.driver.close()
+            await self.driver.open()
+        # a re-opened driver may report from elsewhere, and from a clock started afresh
+        self.safety.motion.reset()
+        self.controller.reset()
+        self.last_sample = self.last_reference = None
 
     def _require_motion_allowed(self, action: str) -> Sample:
         self.safety.require_clear(action)
@@ -313,33 +360,45 @@ class CraneService:
 
     def build_controller(self, name: str, params: dict[str, Any],
                          config: CraneConfig | None = None):
-        """A new controller object; call it off the control loop (designing a delay or fuzzy
-        law takes about a second the first time)."""
-        if name == "none":
-            raise InputError("name: controller 'none' is feed-forward only: the daemon needs "
-                             "position feedback to hold and stop the crane (choose one of "
-                             f"{', '.join(DAEMON_CONTROLLERS)})")
-        if name not in DAEMON_CONTROLLERS:
-            raise InputError(f"name: unknown controller {name!r} (available: "
-                             f"{', '.join(DAEMON_CONTROLLERS)})")
-        return make_controller(name, config or self.config, **params)
+        """A new controller object, designed here (blocking: designing a delay or fuzzy law
+        takes seconds; on a running daemon use design_controller)."""
+        return design_worker.design(name, params, config or self.config)
+
+    async def design_controller(self, name: str, params: dict[str, Any],
+                                config: CraneConfig | None = None):
+        """A new controller object, designed off the control thread's GIL (a worker process)."""
+        return await self.designer(name, params, config or self.config)
 
     def cmd_controller(self, name: str, params: dict[str, Any], controller) -> dict:
-        """Switch to a controller built by build_controller()."""
+        """Switch to a controller built by design_controller()."""
         if self.runs.active is not None:
             raise ConflictError("cannot change the controller while a run is in progress")
         self.controller = controller
         self.controller_name, self.controller_params = name, dict(params)
-        self.motion = None   # hold where the crane is, under the new law
+        self._set_motion(None, 0.0)   # hold where the crane is, under the new law
         return self.describe_controller()
 
-    def cmd_crane(self, config: CraneConfig, controller) -> dict:
-        """Switch to new crane parameters and the controller built for them."""
+    def check_crane_change(self) -> None:
+        """Crane parameters change only at standstill (ConflictError otherwise): the controller
+        is redesigned for them, and the new law switched in under a swinging load or a moving
+        drive acts on a state it was not designed from (a 10 t load setting under a swinging
+        0.6 kg one drove the trolley 0.95 m past its limit). With the drives off nothing acts
+        on the crane, so a change is taken whatever it does."""
         if self.runs.active is not None:
             raise ConflictError("cannot change the crane parameters while a run is in progress")
+        if self.driver.state is not DriverState.ENABLED:
+            return
+        if not isinstance(self.motion, (Hold, type(None))):
+            raise ConflictError(f"cannot change the crane parameters during a {self.mode}")
+        self.safety.require_at_rest("change the crane parameters")
+
+    def cmd_crane(self, config: CraneConfig, controller) -> dict:
+        """Switch to new crane parameters and the controller built for them (at standstill)."""
+        self.check_crane_change()
         self.config, self.controller = config, controller
+        self.safety.configure(config)
         self.driver.reconfigure(config)
-        self.motion = None
+        self._set_motion(None, 0.0)
         return config.crane.to_dict()
 
     def cmd_record_start(self, name: str | None, notes: str | None) -> dict:
@@ -367,6 +426,7 @@ class CraneService:
             "mode": self.mode,
             "driver": {"name": self.driver.name, "state": self.driver.state.value,
                        "fault": self.driver.fault_reason or None},
+            "fault": self.fault,
             "stop": self.safety.describe(),
             "controller": self.describe_controller(),
             "sample": None if s is None else {"t": s.t, "x": s.x, "gamma": s.gamma,

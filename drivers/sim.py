@@ -4,6 +4,11 @@ The plant has no clock of its own: each read() after the first advances it by on
 step holding the last command, so the loop's pacing (real time or as fast as possible) is the
 crane's time. Like a real interface board it has a watchdog: a command not renewed within
 `watchdog_s` of plant time is replaced by zero, so a stalled daemon never keeps the crane moving.
+
+A plant that diverges (a state no longer finite: a crane configuration the integrator cannot
+follow) is a driver fault like a board that stopped answering: DriverError, the driver in
+FAULT. Re-opening it (the daemon's reset) restarts the simulated crane at rest at its start
+position, as restarting the simulator would: the diverged state is no state to resume from.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from antiswing.drivers.base import Driver, Sample, Status
-from antiswing.errors import DriverError
+from antiswing.errors import DriverError, SimulationError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec
@@ -37,6 +42,7 @@ class SimDriver(Driver):
         self.dt = dt
         self.plant: Plant | None = None
         self._link_cut = False
+        self._diverged = False
 
     def _build(self) -> None:
         from antiswing.sim.sensors import Sensors   # a sibling module of sim/, loaded on open
@@ -53,10 +59,11 @@ class SimDriver(Driver):
         self._steps_since_write = 0
         self._stepped = False
         self._watchdog = False
+        self._diverged = False
 
     async def _open(self) -> None:
         self._link_cut = False
-        if self.plant is None:
+        if self.plant is None or self._diverged:
             self._build()
 
     async def _close(self) -> None:
@@ -69,7 +76,12 @@ class SimDriver(Driver):
         if self._link_cut:
             raise DriverError("driver sim: link lost (simulated)")
         if self._stepped:
-            self._advance()
+            try:
+                self._advance()
+            except SimulationError as exc:
+                self._diverged = True
+                raise DriverError(f"driver sim: the simulated crane cannot go on: {exc}") \
+                    from exc
         self._stepped = True
         state = self.plant.state
         measured = self.model.measure(np.asarray([self.sensors.measure(state)]))[0]

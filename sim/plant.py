@@ -84,8 +84,15 @@ class Plant:
         window[-1] = (u_x, u_gamma, L_ddot)
         # The window's last row is "step k"; earlier rows are the recent past for delays.
         last = window.shape[0] - 1
+        before = self.state.copy()
         run(self.state, self.params, window, last, last + 1, self.dt, self.substeps, self._out)
         if not np.isfinite(self.state).all():
-            raise SimulationError(f"plant diverged at t = {self.time:.3f} s")
+            # keep the last finite state: the plant stays readable, and stepping it again
+            # fails the same way instead of computing on NaN
+            self.state[:] = before
+            raise SimulationError(f"plant diverged (non-finite state) in the step from "
+                                  f"t = {self.time:.3f} s, at x = {before[ix.X]:.6g} m, "
+                                  f"gamma = {before[ix.GAMMA]:.6g} rad, "
+                                  f"phi = {before[ix.PHI]:.6g} rad")
         self.steps += 1
         return self.state

@@ -231,6 +231,7 @@ def test_crane_update_reaches_the_plant_and_is_refused_during_a_run(tmp_path):
     async def scenario():
         async with api(service) as client:
             await enable(client)
+            await ticks(service, 200)   # measured at rest for a swing period
             changed = await client.put("/api/crane", headers=AUTH,
                                        json={"cable_length_m": 0.6, "load_mass_kg": 1.0})
             await ticks(service, 2)

@@ -151,7 +151,8 @@ def test_exception_in_the_loop_puts_the_crane_in_safe_state(tmp_path):
             return (await client.get("/api/status")).json()
 
     status = run(scenario())
-    assert status["mode"] == "emergency_stop" and "controller bug" in status["stop"]["reason"]
+    assert status["mode"] == "fault" and "controller bug" in status["stop"]["reason"]
+    assert "ZeroDivisionError" in status["fault"]["reason"]
     assert status["driver"]["state"] == "open" and status["loop"]["errors"] == 1
 
 
