@@ -169,7 +169,7 @@ class CraneService:
         try:
             return await self.driver.read()
         except DriverError as exc:
-            await self._enter_fault(f"driver link lost: {exc}")
+            await self._enter_fault(f"driver failed: {exc}")
             return None
 
     async def _actuate(self, sample: Sample) -> tuple[tuple[float, float], Reference | None]:
