@@ -2,6 +2,7 @@
 
 import asyncio
 import json
+import math
 
 import pytest
 
@@ -201,3 +202,164 @@ def test_estop_with_an_unreadable_body_still_stops_the_crane(tmp_path, body):
     assert response.status_code == 200 and response.json()["latched"]
     assert response.json()["kind"] == "emergency"
     assert (response.json()["note"] is None) == (body == "")
+
+
+# --- stopping distance ------------------------------------------------------------------------
+def moving_safety(v, x_end, a=5.0, n=20, dt=0.01, limits=None):
+    """A Safety fed `n` samples of a trolley at constant speed v arriving at x_end."""
+    safety = Safety(limits or Limits(x_min_m=0.05, x_max_m=1.2), stop_decel=(a, 1.0))
+    found = None
+    for k in range(n):
+        t = k * dt
+        x = x_end - v * (n - 1 - k) * dt
+        found = safety.violation(Sample(t, x, 0.0, 0.0, 0.0, 0.9, Status.LINK_OK)) or found
+    return safety, found, Sample((n - 1) * dt, x_end, 0.0, 0.0, 0.0, 0.9, Status.LINK_OK)
+
+
+def test_stop_point_is_the_kinematic_stopping_distance():
+    safety, found, last = moving_safety(v=2.0, x_end=0.6)
+    stop_x, _ = safety.stop_points(last)
+    assert stop_x == pytest.approx(0.6 + 2.0 ** 2 / (2 * 5.0), abs=1e-3)   # x + v²/(2a)
+    assert found is None
+    safety, _, last = moving_safety(v=-2.0, x_end=0.6)
+    assert safety.stop_points(last)[0] == pytest.approx(0.6 - 0.4, abs=1e-3)
+
+
+def test_a_trolley_that_cannot_stop_before_the_limit_trips_a_protective_stop():
+    # at 2 m/s and 5 m/s² it needs 0.4 m: past x = 0.82 it would stop beyond 1.2 + 0.02
+    _, found, _ = moving_safety(v=2.0, x_end=0.85)
+    kind, reason = found
+    assert kind is StopKind.PROTECTIVE and "cannot stop inside" in reason
+    assert "x = 0.8300" in reason and "would stop at 1.229" in reason
+    _, found, _ = moving_safety(v=2.0, x_end=0.75)      # stops at 1.15: fine
+    assert found is None
+    _, found, _ = moving_safety(v=-2.0, x_end=0.5)      # away from x_max, stops at 0.1: fine
+    assert found is None
+
+
+def test_output_guard_does_not_push_toward_a_limit_it_cannot_stop_before():
+    safety, _, last = moving_safety(v=2.0, x_end=0.85)
+    assert safety.guard_output(last, 4.0, 0.0) == (0.0, 0.0)       # toward x_max: zeroed
+    assert safety.guard_output(last, -4.0, 0.0) == (-4.0, 0.0)     # braking: passes
+    safety, _, last = moving_safety(v=2.0, x_end=0.75)
+    assert safety.guard_output(last, 4.0, 0.0) == (4.0, 0.0)       # it can still stop
+
+
+def test_the_jib_has_its_stopping_distance_too():
+    safety = Safety(Limits(gamma_min_rad=-1.0, gamma_max_rad=1.0), stop_decel=(5.0, 3.0))
+    found = None
+    for k in range(30):                 # 1.5 rad/s arriving at γ = 0.7: stops at 1.075 rad
+        s = Sample(k * 0.01, 0.5, 0.7 - 1.5 * (29 - k) * 0.01, 0.0, 0.0, 0.9, Status.LINK_OK)
+        found = safety.violation(s) or found
+    assert found[0] is StopKind.PROTECTIVE and "gamma" in found[1]
+    assert safety.guard_output(s, 0.0, 2.0) == (0.0, 0.0)
+
+
+def test_stop_deceleration_comes_from_the_drive_authority():
+    from antiswing.sim.params import default_config
+
+    config = default_config()
+    crane = config.crane
+    safety = Safety.for_config(config)
+    assert safety.stop_decel == pytest.approx((0.5 * crane.motor_gain_x * crane.voltage_limit_v,
+                                               0.5 * crane.motor_gain_gamma *
+                                               crane.voltage_limit_v))
+    assert safety.motion.window_s == pytest.approx(crane.swing_period_s)
+
+
+def test_rest_check_names_what_moves():
+    from antiswing.errors import ConflictError
+
+    safety = Safety(Limits(), rest_window_s=1.0)
+    with pytest.raises(ConflictError, match="not been measured at rest"):
+        safety.require_at_rest("change the crane")
+    for k in range(101):                # 1 s hanging still
+        safety.violation(Sample(k * 0.01, 0.5, 0.0, 0.001, 0.0, 0.9, Status.LINK_OK))
+    safety.require_at_rest("change the crane")
+    for k in range(101, 202):           # then a 0.1 rad swing of period 1 s
+        t = k * 0.01
+        safety.violation(Sample(t, 0.5, 0.0, 0.1 * math.sin(2 * math.pi * t), 0.0, 0.9,
+                                Status.LINK_OK))
+    with pytest.raises(ConflictError, match="swing amplitude 0.1"):
+        safety.require_at_rest("change the crane")
+
+
+class Pushing:
+    """A law gone wrong (like the one redesigned for a 10 t load under a 0.6 kg one): full
+    voltage toward x_max whatever the crane does."""
+
+    def reset(self):
+        pass
+
+    def update(self, t, measurement, reference):
+        return 10.0, 0.0
+
+
+def runaway(tmp_path, stop_decel=None):
+    """Frames of the sim trolley pushed at 10 V from x = 0.3 toward the 1.2 m limit."""
+    service = make_service(tmp_path)
+    if stop_decel is not None:
+        service.safety.stop_decel = stop_decel
+
+    async def scenario():
+        async with api(service) as client:
+            await client.post("/api/driver/enable", headers=AUTH)
+            await ticks(service, 5)
+            sub = service.telemetry.subscribe(maxlen=10_000)
+            service.controller = Pushing()
+            await ticks(service, 400)
+            return frames(sub), (await client.get("/api/status")).json()
+
+    return run(scenario())
+
+
+def test_a_runaway_trolley_is_stopped_pushing_before_the_limit(tmp_path):
+    got, status = runaway(tmp_path / "a")
+    trip = next(i for i, f in enumerate(got) if f["stop"] == "protective")
+    assert "cannot stop inside" in status["stop"]["reason"] or status["stop"]["trips"] >= 2
+    # tripped well before the limit, and from that tick on nothing pushed it further out
+    assert got[trip]["x"] < 1.2 - 0.1
+    assert all(f["u_x"] <= 0.0 for f in got[trip:])
+    # the same run with a limit that only trips when crossed (the old soft limit)
+    old, _ = runaway(tmp_path / "b", stop_decel=(math.inf, math.inf))
+    reached = max(f["x"] for f in got if f["x"] is not None)
+    reached_old = max(f["x"] for f in old if f["x"] is not None)
+    assert reached < reached_old - 0.2
+
+
+def test_crane_change_while_the_load_swings_is_refused_and_changes_nothing(tmp_path):
+    """Issue: PUT /api/crane {"load_mass_kg": 10000} under a swinging load diverged the plant."""
+    service = make_service(tmp_path, start={"x": 0.5, "phi": 0.15})
+
+    async def scenario():
+        async with api(service) as client:
+            await client.post("/api/driver/enable", headers=AUTH)
+            await ticks(service, 300)
+            refused = await client.put("/api/crane", headers=AUTH,
+                                       json={"load_mass_kg": 10000})
+            await ticks(service, 300)
+            return refused, (await client.get("/api/status")).json()
+
+    refused, status = run(scenario())
+    assert refused.status_code == 409 and "swing amplitude" in refused.json()["error"]
+    assert status["crane"]["load_mass_kg"] == 0.6 and status["mode"] == "hold"
+    assert status["stop"]["latched"] is False and status["loop"]["errors"] == 0
+
+
+def test_crane_change_at_rest_or_with_the_drives_off_is_applied(tmp_path):
+    service = make_service(tmp_path, start={"x": 0.5, "phi": 0.15})
+
+    async def scenario():
+        async with api(service) as client:
+            off = await client.put("/api/crane", headers=AUTH, json={"cable_length_m": 0.7})
+            await client.post("/api/driver/enable", headers=AUTH)
+            during_jog = None
+            await ticks(service, 5)
+            await client.post("/api/jog", headers=AUTH, json={"x_dot": 0.05, "hold_s": 1.0})
+            during_jog = await client.put("/api/crane", headers=AUTH,
+                                          json={"cable_length_m": 0.8})
+            return off, during_jog
+
+    off, during_jog = run(scenario())
+    assert off.status_code == 200 and off.json()["cable_length_m"] == 0.7
+    assert during_jog.status_code == 409 and "jog" in during_jog.json()["error"]
