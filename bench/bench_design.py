@@ -10,7 +10,7 @@ Prints, per phase, the deadlines skipped (missed ticks; target 0), overruns, tic
 more than a period late, tick lateness p99/max, and the PUTs' median latency; then the ratio
 of the worker's figures to the thread baseline's.
 
-    .venv/bin/python bench/bench_design.py [--grid 5]
+    .venv/bin/python bench/bench_design.py [--grid 5] [--no-realtime]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import itertools
+import os
 import subprocess
 import sys
 import tempfile
@@ -32,33 +33,39 @@ from bench_daemon import machine   # noqa: E402  (the same machine line as the l
 MODES = ("thread", "process")
 
 
-def serve(port: int, workdir: str, mode: str) -> None:
+def serve(port: int, workdir: str, mode: str, realtime: bool) -> None:
     """The daemon of one phase (child process): as `antiswing daemon` builds it."""
     import uvicorn
 
+    from antiswing.commands.daemon import WEB_NICE
     from antiswing.daemon.lease import load_or_create_token
     from antiswing.daemon.server import WS_IMPL, build, make_service
     from antiswing.sim.params import default_config
 
+    try:   # the web side's priority, as `antiswing daemon` asks for it
+        os.setpriority(os.PRIO_PROCESS, 0, WEB_NICE)
+    except (PermissionError, OSError):
+        pass
     token, _ = load_or_create_token(Path(workdir) / "token")
     service = make_service(default_config(), Path(workdir) / "data", "sim", sensors="realistic")
     if mode == "thread":   # the baseline: the design in a thread of the daemon, as it was
         async def in_thread(name, params, config):
             return await asyncio.to_thread(service.build_controller, name, params, config)
         service.designer = in_thread
-    app, _ = build(service, token)
+    app, _ = build(service, token, realtime=realtime)
     uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
                                   ws=WS_IMPL)).run()
 
 
-def start(workdir: Path, mode: str):
+def start(workdir: Path, mode: str, realtime: bool):
     import httpx
 
     from antiswing.daemon.server import free_port
 
     port = free_port()
     log = open(workdir / "daemon.log", "w")
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port), str(workdir), mode],
+    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port), str(workdir), mode,
+                             "rt" if realtime else "no-rt"],
                             stdout=log, stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
@@ -82,11 +89,11 @@ def grid(n: int) -> list[dict]:
             for kp, kd, f in itertools.product(kps, kds, filters)]
 
 
-def phase(mode: str, bodies: list[dict]) -> dict:
+def phase(mode: str, bodies: list[dict], realtime: bool) -> dict:
     import httpx
 
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url, auth = start(Path(tmp), mode)
+        proc, url, auth = start(Path(tmp), mode, realtime)
         try:
             with httpx.Client(base_url=url, headers=auth, timeout=120) as client:
                 client.post("/api/driver/enable").raise_for_status()
@@ -120,16 +127,18 @@ def report(mode: str, r: dict) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grid", type=int, default=5, help="values per gain (default 5: 125)")
-    parser.add_argument("--serve", nargs=3, metavar=("PORT", "DIR", "MODE"),
+    parser.add_argument("--no-realtime", action="store_true",
+                        help="control thread without SCHED_FIFO (as where it is not permitted)")
+    parser.add_argument("--serve", nargs=4, metavar=("PORT", "DIR", "MODE", "RT"),
                         help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
-        port, workdir, mode = args.serve
-        serve(int(port), workdir, mode)
+        port, workdir, mode, rt = args.serve
+        serve(int(port), workdir, mode, rt == "rt")
         return
     print(f"machine: {machine()}")
     bodies = grid(args.grid)
-    results = {mode: phase(mode, bodies) for mode in MODES}
+    results = {mode: phase(mode, bodies, not args.no_realtime) for mode in MODES}
     for mode in MODES:
         report(mode, results[mode])
     before, after = results["thread"]["loop"], results["process"]["loop"]

@@ -1,9 +1,11 @@
 """The control beat: an asyncio task ticking on absolute deadlines, measuring its own timing.
 
 Deadlines are k·period from the start (never "now + period"), so a late tick does not push the
-ones after it: the loop cannot drift. A tick that starts more than one period late is an
-overrun: counted, logged, and the grid skips the deadlines already missed instead of bursting
-to catch up (a burst of stale ticks would only replay old commands).
+ones after it: the loop cannot drift. A tick that ends past the next deadline is an overrun:
+counted, logged (rate-limited: on a loaded machine it can happen every tick), and the grid
+skips the deadlines already missed instead of bursting to catch up (a burst of stale ticks
+would only replay old commands). A tick that raises is handed to `on_error` (the service's
+fault handling); the loop itself goes on beating.
 
 Two clocks pace it. RealClock waits with asyncio.sleep for the coarse part (so the loop stays
 responsive to other tasks on its event loop), then with a blocking nanosleep and a short spin for

@@ -2,7 +2,10 @@
 
 Everything is checked before anything moves: the timing must describe a bang-bang move that
 exists (eq. 30), its acceleration must be within what the drive can give at the voltage limit,
-and every point the reference visits must be inside the soft travel limits.
+every point the reference visits must be inside the soft travel limits, and at every point the
+crane must be able to stop inside them at the protective stop's deceleration (a move that
+brakes harder than that into a limit would trip the stopping-distance check of daemon/safety
+halfway through its deceleration).
 """
 
 from __future__ import annotations
@@ -66,9 +69,29 @@ def plan_maneuver(req: Mapping[str, Any], x0: float, gamma0: float, config: Cran
     pg = _profile("gamma", req, gamma0, period, limits["gamma"])
     safety.check_travel(min(x0, px.end), max(x0, px.end), min(gamma0, pg.end),
                         max(gamma0, pg.end))
+    for axis, profile, decel in zip(("x", "gamma"), (px, pg), safety.stop_decel):
+        _check_room_to_stop(axis, profile, decel, safety)
     settle = req.get("settle_s")
     settle = 3.0 * period if settle is None else settle
     return Maneuver(kind, px, pg, settle_s=settle)
+
+
+def _check_room_to_stop(axis: str, profile, decel: float, safety: Safety) -> None:
+    """The farthest stop point of the reference is where it starts to brake, if it brakes harder
+    than `decel`: end + v²/2 · (1/decel − 1/amax) beyond the end."""
+    if not profile.distance or profile.a_max <= decel:
+        return
+    extra = profile.v_peak ** 2 / 2.0 * (1.0 / decel - 1.0 / profile.a_max)
+    reach = profile.end + math.copysign(extra, profile.distance)
+    x_min, x_max, g_min, g_max = safety.bounds()
+    lo, hi, margin = (x_min, x_max, safety.margin_x) if axis == "x" else \
+        (g_min, g_max, safety.margin_gamma)
+    if not lo - margin <= reach <= hi + margin:
+        raise InfeasibleError(
+            f"{_AXIS_FIELD[axis]}: braking at {profile.a_max:.4g} into the soft limit leaves no "
+            f"room for a protective stop at {decel:.4g} (from full speed it would stop at "
+            f"{reach:.4f}, outside [{lo}, {hi}]): lower amax_{axis} or stop further from the "
+            "limit")
 
 
 def plan_identification(req: Mapping[str, Any], x0: float, gamma0: float,

@@ -4,6 +4,11 @@ All state the tick uses is owned by the control loop's thread. Commands from the
 closures queued with `call()` and executed at the start of the next tick, so they never race
 the tick and their errors come back to the caller; the one exception is `stop_now()`, which
 latches a stop directly (a thread-safe flag write) so that an e-stop waits for nothing.
+
+Two invariants the tick keeps. A run is what the crane follows: every change of motion goes
+through `_set_motion`, which ends (aborts) the run whose motion it replaces. And a failure
+happens once: a driver that cannot go on or a tick that raises puts the service in FAULT
+(`_enter_fault`), after which the driver is not stepped again until a reset re-opens it.
 """
 
 from __future__ import annotations

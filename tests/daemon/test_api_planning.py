@@ -94,3 +94,14 @@ def test_jog_moves_stops_when_not_renewed_and_stays_inside_bounds():
     assert jog.reference(1.1).x == pytest.approx(1.15)
     assert jog.reference(1.3).x == pytest.approx(1.10)   # 0.2 s at −0.5 m/s from t = 1.0
     assert jog.reference(2.0).x == pytest.approx(1.10)   # expired at t = 1.2: holds
+
+
+def test_a_move_that_brakes_into_a_limit_harder_than_a_stop_can_is_refused():
+    # 2 m/s braked at 9 m/s² to end at 1.15 m: a protective stop (5 m/s²) from the start of
+    # the braking would need 0.4 m, not 0.22 m, and stop at 1.15 + 0.178 = 1.33 m
+    req = {"kind": "translate", "x_m": 0.85, "vmax_x": 2.0, "amax_x": 9.0}
+    with pytest.raises(InfeasibleError, match="x_m: braking at 9 .* would stop at 1.327"):
+        plan_maneuver(req, 0.3, 0.0, CONFIG, Safety.for_config(CONFIG))
+    # the same braking far from the limit, or gentler braking into it, is fine
+    plan_maneuver({**req, "x_m": 0.5}, 0.3, 0.0, CONFIG, Safety.for_config(CONFIG))
+    plan_maneuver({**req, "amax_x": 4.0}, 0.3, 0.0, CONFIG, Safety.for_config(CONFIG))
