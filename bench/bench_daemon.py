@@ -164,14 +164,17 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def start_daemon(workdir: Path, *extra: str) -> tuple[subprocess.Popen, str, dict]:
+def start_daemon(workdir: Path, *extra: str,
+                 command: tuple[str, ...] = (sys.executable, "-m", "antiswing.cli", "daemon")
+                 ) -> tuple[subprocess.Popen, str, dict]:
+    """`command` (by default `antiswing daemon`) with --port, --data-dir, --token-file."""
     import httpx
 
     from antiswing.daemon.server import free_port
 
     port = free_port()
     log = open(workdir / "daemon.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(port),
+    proc = subprocess.Popen([*command, "--port", str(port),
                              "--data-dir", str(workdir / "data"),
                              "--token-file", str(workdir / "token"), *extra],
                             stdout=log, stderr=subprocess.STDOUT)

@@ -4,8 +4,9 @@ a thread of the daemon (the baseline, how it was) and in the design worker proce
 Each phase starts a daemon on the simulated crane in its own process (real uvicorn on
 127.0.0.1, the control thread as `antiswing daemon` runs it; the two differ only in where
 PUT /api/controller designs), enables the drives, designs once to warm up, restarts the loop's
-statistics, then sends the grid one PUT after the other: a swing-PD law (whose gains the
-daemon designs by a root search for each tracking PD) over 5 kp x 5 kd x 5 rate filters.
+statistics, then sends the grid one PUT after the other: 5 tracking-PD kp x 5 kd x 5 laws
+(pd, swing_pd, delay, delay2, swing_pd with friction compensation), each anti-swing law
+designed for its tracking PD by the damping search (seconds each for delay and delay2).
 Prints, per phase, the deadlines skipped (missed ticks; target 0), overruns, ticks started
 more than a period late, tick lateness p99/max, and the PUTs' median latency; then the ratio
 of the worker's figures to the thread baseline's.
@@ -19,7 +20,6 @@ import argparse
 import asyncio
 import itertools
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,13 +28,14 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_daemon import machine   # noqa: E402  (the same machine line as the loop benchmark)
+from bench_daemon import machine, start_daemon   # noqa: E402  (the loop benchmark's helpers)
 
 MODES = ("thread", "process")
 
 
-def serve(port: int, workdir: str, mode: str, realtime: bool) -> None:
-    """The daemon of one phase (child process): as `antiswing daemon` builds it."""
+def serve(args) -> None:
+    """The daemon of one phase (child process): as `antiswing daemon` builds and serves it,
+    apart from where it designs controllers."""
     import uvicorn
 
     from antiswing.commands.daemon import WEB_NICE
@@ -46,54 +47,38 @@ def serve(port: int, workdir: str, mode: str, realtime: bool) -> None:
         os.setpriority(os.PRIO_PROCESS, 0, WEB_NICE)
     except (PermissionError, OSError):
         pass
-    token, _ = load_or_create_token(Path(workdir) / "token")
-    service = make_service(default_config(), Path(workdir) / "data", "sim", sensors="realistic")
-    if mode == "thread":   # the baseline: the design in a thread of the daemon, as it was
+    token, _ = load_or_create_token(args.token_file)
+    service = make_service(default_config(), args.data_dir, "sim", sensors="realistic")
+    if args.serve == "thread":   # the baseline: the design in a thread of the daemon, as it was
         async def in_thread(name, params, config):
             return await asyncio.to_thread(service.build_controller, name, params, config)
         service.designer = in_thread
-    app, _ = build(service, token, realtime=realtime)
-    uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+    app, _ = build(service, token, realtime=not args.no_realtime)
+    uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=args.port, log_level="warning",
                                   ws=WS_IMPL)).run()
 
 
-def start(workdir: Path, mode: str, realtime: bool):
-    import httpx
-
-    from antiswing.daemon.server import free_port
-
-    port = free_port()
-    log = open(workdir / "daemon.log", "w")
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(port), str(workdir), mode,
-                             "rt" if realtime else "no-rt"],
-                            stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            httpx.get(url + "/api/status", timeout=1)
-            break
-        except httpx.TransportError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                raise SystemExit(f"daemon did not start; see {workdir / 'daemon.log'}")
-            time.sleep(0.2)
-    token = (workdir / "token").read_text().strip()
-    return proc, url, {"Authorization": f"Bearer {token}"}
+# The laws of the grid: each PUT designs its swing law for the tracking PD it names (the damping
+# search of daemon/damping.py: a few seconds for delay and delay2, a tenth for swing_pd).
+LAWS = ({"name": "pd", "params": {}}, {"name": "swing_pd", "params": {}},
+        {"name": "delay", "params": {}}, {"name": "delay2", "params": {}},
+        {"name": "swing_pd", "params": {"friction_compensation": True}})
 
 
 def grid(n: int) -> list[dict]:
+    """n tracking-PD kp x n kd x the laws (5 x 5 x 5 = 125 PUTs)."""
     kps, kds = np.linspace(60.0, 140.0, n), np.linspace(12.0, 28.0, n)
-    filters = np.linspace(0.01, 0.03, n)
-    return [{"name": "swing_pd", "params": {"kp": float(kp), "kd": float(kd),
-                                            "rate_filter_s": float(f)}}
-            for kp, kd, f in itertools.product(kps, kds, filters)]
+    return [{"name": law["name"], "params": {**law["params"], "kp": float(kp), "kd": float(kd)}}
+            for kp, kd, law in itertools.product(kps, kds, LAWS)]
 
 
 def phase(mode: str, bodies: list[dict], realtime: bool) -> dict:
     import httpx
 
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url, auth = start(Path(tmp), mode, realtime)
+        proc, url, auth = start_daemon(
+            Path(tmp), *([] if realtime else ["--no-realtime"]),
+            command=(sys.executable, __file__, "--serve", mode))
         try:
             with httpx.Client(base_url=url, headers=auth, timeout=120) as client:
                 client.post("/api/driver/enable").raise_for_status()
@@ -129,12 +114,13 @@ def main() -> None:
     parser.add_argument("--grid", type=int, default=5, help="values per gain (default 5: 125)")
     parser.add_argument("--no-realtime", action="store_true",
                         help="control thread without SCHED_FIFO (as where it is not permitted)")
-    parser.add_argument("--serve", nargs=4, metavar=("PORT", "DIR", "MODE", "RT"),
-                        help=argparse.SUPPRESS)
+    parser.add_argument("--serve", choices=MODES, help=argparse.SUPPRESS)
+    parser.add_argument("--port", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--data-dir", help=argparse.SUPPRESS)
+    parser.add_argument("--token-file", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.serve:
-        port, workdir, mode, rt = args.serve
-        serve(int(port), workdir, mode, rt == "rt")
+        serve(args)
         return
     print(f"machine: {machine()}")
     bodies = grid(args.grid)
