@@ -77,8 +77,9 @@ def shutdown(wait: bool = False) -> None:
         _pool = None
 
 
-# at exit, while the interpreter can still run the pool's own clean-up
-atexit.register(shutdown, wait=True)
+# at exit, while the interpreter can still run the pool's own clean-up (left to the garbage
+# collector, it fails noisily once the modules are torn down); queued designs are cancelled
+atexit.register(shutdown)
 
 
 async def build(name: str, params: dict[str, Any], config: CraneConfig):
