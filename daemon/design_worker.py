@@ -20,7 +20,6 @@ import asyncio
 import atexit
 import concurrent.futures
 import multiprocessing
-import os
 from typing import Any
 
 from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
@@ -32,20 +31,7 @@ from antiswing.sim.params import CraneConfig
 # it exists for offline simulation only.
 DAEMON_CONTROLLERS = tuple(name for name in CONTROLLER_NAMES if name != "none")
 
-# The worker's niceness: design is background work. On a loaded machine a worker at the
-# daemon's own priority (the web side runs at nice −10 where permitted, and a spawned child
-# inherits it) takes the core the control thread needs; at +10 it yields it.
-WORKER_NICE = 10
-
 _pool: concurrent.futures.ProcessPoolExecutor | None = None
-
-
-def _background() -> None:
-    """Initializer of the worker: lower its priority (always permitted) to WORKER_NICE."""
-    try:
-        os.nice(WORKER_NICE - os.nice(0))
-    except OSError:
-        pass
 
 
 def design(name: str, params: dict[str, Any], config: CraneConfig):
@@ -65,8 +51,7 @@ def _executor() -> concurrent.futures.ProcessPoolExecutor:
     if _pool is None:
         # spawn, not fork: a fork of a process with a running control thread inherits its locks
         _pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_background)
+            max_workers=1, mp_context=multiprocessing.get_context("spawn"))
     return _pool
 
 

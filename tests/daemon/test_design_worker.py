@@ -85,9 +85,3 @@ def test_a_dead_worker_is_replaced():
     with pytest.raises(DriverError, match="design worker died"):
         run(design_worker.build("pd", {}, CONFIG))
     assert run(design_worker.build("pd", {"kp": 90.0}, CONFIG)).kp == 90.0
-
-
-def test_the_worker_runs_at_background_priority():
-    run(design_worker.build("pd", {}, CONFIG))
-    for pid in worker_pids():
-        assert os.getpriority(os.PRIO_PROCESS, pid) == design_worker.WORKER_NICE
