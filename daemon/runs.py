@@ -44,6 +44,7 @@ class RunBook:
         self.recorder, self.on_end = recorder, on_end
         self.active: Run | None = None
         self.history: collections.deque[Run] = collections.deque(maxlen=keep)
+        self.closed = False   # the daemon shut down: no new friction fits
 
     def start(self, motion, name: str | None, config: CraneConfig,
               meta: Mapping[str, Any]) -> Run:
@@ -82,6 +83,9 @@ class RunBook:
         from antiswing.daemon import analysis
 
         self.recorder.wait()
+        if self.closed:   # a worker started now would outlive the daemon's clean-up
+            run.result = {"error": "the daemon shut down before the friction fit"}
+            return
         try:
             path = str(self.recorder.path_of(run.recording))
             jobs = {axis: analysis.submit(analysis.friction_job, path, axis)

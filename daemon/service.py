@@ -85,6 +85,7 @@ class CraneService:
     async def _shutdown(self) -> None:
         await self.driver.safe_stop()
         self.runs.abort("daemon shut down")
+        self.runs.closed = True
         self.recorder.stop("daemon shut down")
         await self.driver.close()
         while self._commands:
