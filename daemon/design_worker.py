@@ -16,13 +16,12 @@ a controller change must not queue behind one.
 
 from __future__ import annotations
 
-import asyncio
 import atexit
 import concurrent.futures
-import multiprocessing
 from typing import Any
 
 from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
+from antiswing.daemon.workers import Worker
 from antiswing.errors import DriverError, InputError
 from antiswing.sim.params import CraneConfig
 
@@ -31,7 +30,7 @@ from antiswing.sim.params import CraneConfig
 # it exists for offline simulation only.
 DAEMON_CONTROLLERS = tuple(name for name in CONTROLLER_NAMES if name != "none")
 
-_pool: concurrent.futures.ProcessPoolExecutor | None = None
+WORKER = Worker()
 
 
 def design(name: str, params: dict[str, Any], config: CraneConfig):
@@ -46,20 +45,8 @@ def design(name: str, params: dict[str, Any], config: CraneConfig):
     return make_controller(name, config, **params)
 
 
-def _executor() -> concurrent.futures.ProcessPoolExecutor:
-    global _pool
-    if _pool is None:
-        # spawn, not fork: a fork of a process with a running control thread inherits its locks
-        _pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    return _pool
-
-
-def shutdown(wait: bool = False) -> None:
-    global _pool
-    if _pool is not None:
-        _pool.shutdown(wait=wait, cancel_futures=True)
-        _pool = None
+def shutdown() -> None:
+    WORKER.shutdown()
 
 
 # at exit, while the interpreter can still run the pool's own clean-up (left to the garbage
@@ -69,9 +56,7 @@ atexit.register(shutdown)
 
 async def build(name: str, params: dict[str, Any], config: CraneConfig):
     """design() in the worker process, awaited; a worker that died is replaced next time."""
-    loop = asyncio.get_running_loop()
     try:
-        return await loop.run_in_executor(_executor(), design, name, dict(params), config)
+        return await WORKER.run(design, name, dict(params), config)
     except concurrent.futures.BrokenExecutor as exc:
-        shutdown()
         raise DriverError(f"the controller design worker died ({exc}); try again") from exc

@@ -22,8 +22,7 @@ def run(coro):
 
 
 def worker_pids():
-    pool = design_worker._pool
-    return set(pool._processes) if pool is not None else set()
+    return set(design_worker.WORKER.processes())
 
 
 def test_put_controller_is_designed_in_another_process_and_installed(tmp_path):
@@ -79,7 +78,7 @@ def test_a_refusal_in_the_worker_is_a_422_naming_the_field(tmp_path):
 
 def test_a_dead_worker_is_replaced():
     run(design_worker.build("pd", {}, CONFIG))
-    for process in design_worker._pool._processes.values():
+    for process in design_worker.WORKER.processes().values():
         process.kill()
         process.join()
     with pytest.raises(DriverError, match="design worker died"):

@@ -1,0 +1,42 @@
+"""A worker process started on first use and kept: for work that would hold the GIL long
+enough to stall the control tick (a thread of the daemon would not help: the tick waits for
+the GIL whatever its priority)."""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import multiprocessing
+
+
+class Worker:
+    """One spawned process; a worker that died is replaced by the next call."""
+
+    def __init__(self) -> None:
+        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+
+    def executor(self) -> concurrent.futures.ProcessPoolExecutor:
+        if self._pool is None:
+            # spawn, not fork: a fork of a process with a running control thread inherits its
+            # locks
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def processes(self) -> dict:
+        """pid -> process of the running worker (empty before the first call)."""
+        return dict(self._pool._processes or {}) if self._pool is not None else {}
+
+    def shutdown(self, wait: bool = False) -> None:
+        """Stop the worker; queued jobs are cancelled (a running one finishes in it)."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=wait, cancel_futures=True)
+
+    async def run(self, fn, *args):
+        """fn(*args) in the worker, awaited; BrokenExecutor when the worker died doing it."""
+        try:
+            return await asyncio.get_running_loop().run_in_executor(self.executor(), fn, *args)
+        except concurrent.futures.BrokenExecutor:
+            self.shutdown()
+            raise
