@@ -63,3 +63,7 @@ class ConflictError(AntiswingError, RuntimeError):
 
 class DaemonUnreachableError(AntiswingError, ConnectionError):
     """The daemon's API does not answer (not started, wrong URL, gone away)."""
+
+
+class BodyTooLargeError(AntiswingError, ValueError):
+    """A request body is larger than the daemon reads (HTTP 413); raised while it arrives."""

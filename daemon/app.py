@@ -2,8 +2,9 @@
 
 Handlers validate, authorise and hand the work to the control loop (`service.call`); they
 never touch the driver themselves. Every refusal is a JSON body {"error": why, "field": …}
-with the matching status: 401/403 token, 404 no such recording, 409 lease or state, 422 bad
-value, 503 the crane or its loop is not available.
+with the matching status (daemon/refusals.py): 401/403 token, 404 no such recording, 409 lease
+or state, 413 body too large (daemon/bodylimit.py), 422 bad value, 503 the crane or its loop is
+not available. A route that needs the token checks it before it reads the body.
 """
 
 from __future__ import annotations
@@ -16,37 +17,22 @@ import socket
 from typing import Any, Literal
 
 from fastapi import Depends, FastAPI, Header, Request, WebSocket, WebSocketDisconnect
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse
 from pydantic import ValidationError
+from starlette.requests import ClientDisconnect
 
 from antiswing import __version__
-from antiswing.daemon import analysis, schemas
+from antiswing.daemon import analysis, refusals, schemas
+from antiswing.daemon.bodylimit import BodyLimit
 from antiswing.daemon.lease import Auth, Lease
 from antiswing.daemon.safety import StopKind
 from antiswing.daemon.service import CraneService
 from antiswing.daemon.telemetry import encode
-from antiswing.errors import (AuthenticationError, ConfigError, ConflictError, DriverError,
-                              ForbiddenError, IdentificationError, InfeasibleError, InputError,
-                              RecordingError, SafetyError)
+from antiswing.errors import (AuthenticationError, BodyTooLargeError, ConfigError, ConflictError,
+                              IdentificationError, InputError, RecordingError)
 from antiswing.sim.recording import sidecar_path
 
-_STATUS = ((ForbiddenError, 403), (AuthenticationError, 401), (ConflictError, 409),
-           (SafetyError, 409), (InfeasibleError, 422), (InputError, 422), (ConfigError, 422),
-           (IdentificationError, 422), (RecordingError, 422), (FileNotFoundError, 404),
-           (DriverError, 503))
-
-
-def _refusal(status: int, error: str, field: str | None = None, **extra) -> JSONResponse:
-    headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
-    return JSONResponse({"error": error, "field": field, **extra}, status, headers=headers)
-
-
-def _field_of(message: str) -> str | None:
-    """The field a message starts with ('x_m: …'), when it names one."""
-    head, sep, _ = message.partition(":")
-    plain = head.replace("_", "").replace(".", "").replace("-", "")
-    return head if sep and plain.isalnum() else None
+ESTOP_PATH = "/api/estop"
 
 
 def _is_loopback(host: str | None) -> bool:
@@ -61,49 +47,25 @@ def create_app(service: CraneService, token: str, lifespan=None) -> FastAPI:
     app = FastAPI(title="antiswing daemon", version=__version__, lifespan=lifespan,
                   description="Tower-crane control daemon (Omar & Nayfeh 2005).")
     app.state.service, app.state.lease = service, lease
-    _error_handlers(app)
-    operator, reader = _guards(auth, lease)
-    _state_routes(app, service, auth, lease, operator, reader)
+    app.add_middleware(BodyLimit, always_read=frozenset({ESTOP_PATH}))
+    refusals.install(app, service.recorder.data_dir)
+    token, operator, reader = _guards(auth, lease)
+    _state_routes(app, service, lease, token, operator, reader)
     _motion_routes(app, service, operator, reader)
     _recording_routes(app, service, operator, reader)
-    _analysis_routes(app, service, auth, reader)
+    _analysis_routes(app, service, token, reader)
     _telemetry_route(app, service, auth)
     return app
 
 
-def _error_handlers(app: FastAPI) -> None:
-    @app.exception_handler(RequestValidationError)
-    async def invalid(request: Request, exc: RequestValidationError):
-        errors = exc.errors()
-        first = errors[0] if errors else {"loc": (), "msg": "invalid request"}
-        field = _field_path(first)
-        detail = [{"field": _field_path(e) or "body", "message": e.get("msg")} for e in errors]
-        return _refusal(422, f"{field or 'body'}: {first.get('msg')}", field, detail=detail)
-
-    for error_type, status in _STATUS:
-        def handler(request: Request, exc: Exception, status=status):
-            message = str(exc.args[0]) if isinstance(exc, FileNotFoundError) and exc.args \
-                else str(exc)
-            return _refusal(status, message, _field_of(message))
-        app.add_exception_handler(error_type, handler)
-
-
-# pydantic names the member of a union it tried (`params.kp.float`): not part of the field
-_UNION_BRANCHES = {"float", "int", "str", "bool", "none", "list", "dict"}
-
-
-def _field_path(error: dict) -> str | None:
-    """The offending field as the client wrote it: `params.kp`, or None for the body itself
-    (a body that is not JSON has no field)."""
-    if error.get("type") == "json_invalid":
-        return None
-    parts = [str(p) for p in error.get("loc", ()) if p != "body"]
-    parts = [p for p in parts if p not in _UNION_BRANCHES and "[" not in p]
-    return ".".join(parts) or None
-
-
 def _guards(auth: Auth, lease: Lease):
-    """The two dependencies: `operator` for commands, `reader` for reading."""
+    """The three dependencies: `token` for what needs the token alone, `operator` for
+    commands, `reader` for reading. Listed in a route's `dependencies`, they run before the
+    body is read (`schemas.parsed`)."""
+
+    def token(authorization: str | None = Header(None)) -> None:
+        """Prefix and case of the scheme are HTTP's: `Bearer`, `bearer` and `BEARER` alike."""
+        auth.check(authorization)
 
     def operator(authorization: str | None = Header(None),
                  x_lease: str | None = Header(None)) -> None:
@@ -116,10 +78,10 @@ def _guards(auth: Auth, lease: Lease):
         if not _is_loopback(request.client.host if request.client else None):
             auth.check(authorization)
 
-    return operator, reader
+    return token, operator, reader
 
 
-def _state_routes(app: FastAPI, service: CraneService, auth: Auth, lease: Lease, operator,
+def _state_routes(app: FastAPI, service: CraneService, lease: Lease, token, operator,
                   reader) -> None:
     @app.get("/api/status", dependencies=[Depends(reader)])
     async def status() -> dict[str, Any]:
@@ -135,34 +97,35 @@ def _state_routes(app: FastAPI, service: CraneService, auth: Auth, lease: Lease,
         service.loop.reset_stats()
         return service.loop.stats()
 
-    @app.post("/api/lease")
-    async def take_lease(body: schemas.LeaseBody, authorization: str | None = Header(None),
+    @app.post("/api/lease", dependencies=[Depends(token)],
+              openapi_extra=schemas.openapi_body(schemas.LeaseBody))
+    async def take_lease(body: schemas.LeaseBody = schemas.parsed(schemas.LeaseBody),
                          x_lease: str | None = Header(None)) -> dict[str, Any]:
-        auth.check(authorization)
         lease_id = lease.acquire(body.client, body.ttl_s, x_lease)
         return {"lease": lease_id, **lease.describe()}
 
-    @app.delete("/api/lease")
-    async def release_lease(authorization: str | None = Header(None),
-                            x_lease: str | None = Header(None)) -> dict[str, Any]:
-        auth.check(authorization)
+    @app.delete("/api/lease", dependencies=[Depends(token)])
+    async def release_lease(x_lease: str | None = Header(None)) -> dict[str, Any]:
         lease.release(x_lease)
         return lease.describe()
 
 
 def _motion_routes(app: FastAPI, service: CraneService, operator, reader) -> None:
-    @app.post("/api/estop", openapi_extra={"requestBody": {"required": False, "content": {
-        "application/json": {"schema": schemas.StopBody.model_json_schema()}}}})
+    @app.post(ESTOP_PATH, openapi_extra=schemas.openapi_body(schemas.StopBody, required=False))
     async def estop(request: Request) -> dict[str, Any]:
         """Always accepted: no token, no lease (anyone who sees danger may stop the crane),
-        and a body that cannot be read still stops it, as an emergency stop."""
-        raw, note = await request.body(), None
+        and a body that cannot be read (malformed, too large, cut off) still stops it, as an
+        emergency stop; a body over the size bound is not read at all."""
+        body, note = schemas.StopBody(reason="e-stop with an unreadable body"), None
         try:
+            raw = await request.body()
             body = schemas.StopBody.model_validate_json(raw) if raw.strip() \
                 else schemas.StopBody()
         except ValidationError as exc:
-            body = schemas.StopBody(reason="e-stop with an unreadable body")
             note = f"body ignored: {exc.errors()[0]['msg']}"
+        except (BodyTooLargeError, ClientDisconnect) as exc:
+            why = str(exc).removeprefix("body: ") or "the client left before sending it all"
+            note = f"body ignored: {why}"
         service.stop_now(StopKind(body.kind), body.reason)
         return {**service.safety.describe(), "note": note}
 
@@ -178,30 +141,39 @@ def _motion_routes(app: FastAPI, service: CraneService, operator, reader) -> Non
     async def disable() -> dict[str, Any]:
         return await service.call(service.cmd_disable)
 
-    @app.post("/api/maneuver", dependencies=[Depends(operator)])
-    async def maneuver(body: schemas.ManeuverBody) -> dict[str, Any]:
+    @app.post("/api/maneuver", dependencies=[Depends(operator)],
+              openapi_extra=schemas.openapi_body(schemas.ManeuverBody))
+    async def maneuver(body: schemas.ManeuverBody = schemas.parsed(schemas.ManeuverBody)
+                       ) -> dict[str, Any]:
         return await service.call(service.cmd_maneuver, body.model_dump())
 
-    @app.post("/api/identify", dependencies=[Depends(operator)])
-    async def identify(body: schemas.IdentifyBody) -> dict[str, Any]:
+    @app.post("/api/identify", dependencies=[Depends(operator)],
+              openapi_extra=schemas.openapi_body(schemas.IdentifyBody))
+    async def identify(body: schemas.IdentifyBody = schemas.parsed(schemas.IdentifyBody)
+                       ) -> dict[str, Any]:
         return await service.call(service.cmd_identify, body.model_dump())
 
-    @app.post("/api/jog", dependencies=[Depends(operator)])
-    async def jog(body: schemas.JogBody) -> dict[str, Any]:
+    @app.post("/api/jog", dependencies=[Depends(operator)],
+              openapi_extra=schemas.openapi_body(schemas.JogBody))
+    async def jog(body: schemas.JogBody = schemas.parsed(schemas.JogBody)) -> dict[str, Any]:
         return await service.call(service.cmd_jog, body.x_dot, body.gamma_dot, body.hold_s)
 
     @app.get("/api/controller", dependencies=[Depends(reader)])
     async def get_controller() -> dict[str, Any]:
         return service.describe_controller()
 
-    @app.put("/api/controller", dependencies=[Depends(operator)])
-    async def set_controller(body: schemas.ControllerBody) -> dict[str, Any]:
+    @app.put("/api/controller", dependencies=[Depends(operator)],
+             openapi_extra=schemas.openapi_body(schemas.ControllerBody))
+    async def set_controller(body: schemas.ControllerBody = schemas.parsed(
+            schemas.ControllerBody)) -> dict[str, Any]:
         # built in a worker thread: designing a delay or fuzzy law must not stall the tick
         controller = await asyncio.to_thread(service.build_controller, body.name, body.params)
         return await service.call(service.cmd_controller, body.name, body.params, controller)
 
-    @app.put("/api/crane", dependencies=[Depends(operator)])
-    async def set_crane(body: schemas.CraneBody) -> dict[str, Any]:
+    @app.put("/api/crane", dependencies=[Depends(operator)],
+             openapi_extra=schemas.openapi_body(schemas.CraneBody))
+    async def set_crane(body: schemas.CraneBody = schemas.parsed(schemas.CraneBody)
+                        ) -> dict[str, Any]:
         changes = body.model_dump(exclude_none=True)
         if not changes:
             raise InputError("body: give cable_length_m and/or load_mass_kg")
@@ -216,9 +188,10 @@ def _recording_routes(app: FastAPI, service: CraneService, operator, reader) -> 
     async def list_recordings() -> list[dict[str, Any]]:
         return service.recorder.list()
 
-    @app.post("/api/recordings", dependencies=[Depends(operator)])
-    async def start_recording(body: schemas.RecordBody | None = None) -> dict[str, Any]:
-        body = body or schemas.RecordBody()
+    @app.post("/api/recordings", dependencies=[Depends(operator)],
+              openapi_extra=schemas.openapi_body(schemas.RecordBody, required=False))
+    async def start_recording(body: schemas.RecordBody = schemas.parsed(
+            schemas.RecordBody, optional=True)) -> dict[str, Any]:
         return await service.call(service.cmd_record_start, body.name, body.notes)
 
     @app.post("/api/recordings/stop", dependencies=[Depends(operator)])
@@ -233,7 +206,10 @@ def _recording_routes(app: FastAPI, service: CraneService, operator, reader) -> 
     @app.get("/api/recordings/{name}/sidecar", dependencies=[Depends(reader)])
     async def sidecar(name: str) -> dict[str, Any]:
         path = sidecar_path(service.recorder.path_of(name))
-        return json.loads(path.read_text(encoding="utf-8"))
+        try:
+            return json.loads(await asyncio.to_thread(path.read_text, encoding="utf-8"))
+        except FileNotFoundError:
+            raise FileNotFoundError(f"recording {name!r} has no sidecar") from None
 
     @app.delete("/api/recordings/{name}", dependencies=[Depends(operator)])
     async def delete(name: str) -> dict[str, Any]:
@@ -241,50 +217,72 @@ def _recording_routes(app: FastAPI, service: CraneService, operator, reader) -> 
         return {"deleted": name}
 
 
-def _analysis_routes(app: FastAPI, service: CraneService, auth: Auth, reader) -> None:
+def _analysis_routes(app: FastAPI, service: CraneService, token, reader) -> None:
     """The model workbench on stored recordings. They move nothing, so no lease; but they cost
     seconds of a worker process, so they need the token."""
 
-    def finished(name: str, authorization: str | None):
-        auth.check(authorization)
+    def finished(name: str):
         if name == service.recorder.active:
             raise ConflictError(f"recording {name!r} is still being written")
         return service.recorder.path_of(name)
 
-    @app.post("/api/recordings/{name}/model/{action}")
+    @app.post("/api/recordings/{name}/model/{action}", dependencies=[Depends(token)],
+              openapi_extra=schemas.openapi_body(schemas.WorkbenchBody, required=False))
     async def model(name: str, action: Literal["compare", "diagnose", "fit"],
-                    body: schemas.WorkbenchBody | None = None,
-                    authorization: str | None = Header(None)) -> dict[str, Any]:
-        body = body or schemas.WorkbenchBody()
-        path = finished(name, authorization)
-        return await analysis.workbench(action, path, body.model, body.horizon_s)
+                    body: schemas.WorkbenchBody = schemas.parsed(schemas.WorkbenchBody,
+                                                                 optional=True)
+                    ) -> dict[str, Any]:
+        path = finished(name)
+        with _blame(schemas.WorkbenchBody, "model", InputError, ConfigError), \
+                _blame(schemas.WorkbenchBody, "name", RecordingError, IdentificationError):
+            return await analysis.workbench(action, path, body.model, body.horizon_s)
 
-    @app.post("/api/recordings/{name}/friction")
-    async def friction(name: str, body: schemas.FrictionBody | None = None,
-                       authorization: str | None = Header(None)) -> dict[str, Any]:
-        body = body or schemas.FrictionBody()
-        path = finished(name, authorization)
-        return await analysis.friction(path, body.axis, body.zero_band)
+    @app.post("/api/recordings/{name}/friction", dependencies=[Depends(token)],
+              openapi_extra=schemas.openapi_body(schemas.FrictionBody, required=False))
+    async def friction(name: str, body: schemas.FrictionBody = schemas.parsed(
+            schemas.FrictionBody, optional=True)) -> dict[str, Any]:
+        path = finished(name)
+        with _blame(schemas.FrictionBody, "name", InputError, RecordingError,
+                    IdentificationError):
+            return await analysis.friction(path, body.axis, body.zero_band)
 
     @app.get("/api/effects", dependencies=[Depends(reader)])
     async def effects() -> dict[str, Any]:
         return await analysis.effects()
 
 
+@contextlib.contextmanager
+def _blame(body: type[schemas.Body], field: str, *error_types):
+    """Errors of `error_types` that name no field of `body` are about `field` (an effect the
+    workbench does not know is the `model` field's; a recording it cannot use, `name`'s)."""
+    try:
+        yield
+    except error_types as exc:
+        first = str(exc).split(maxsplit=1)[0].rstrip(":") if str(exc).strip() else ""
+        exc.field = first if first in body.model_fields else field
+        raise
+
+
 def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
     @app.websocket("/api/telemetry")
-    async def telemetry(ws: WebSocket, rate: float | None = None, format: str = "json",
-                        queue: int = 200, token: str | None = None):
+    async def telemetry(ws: WebSocket, rate: str | None = None, format: str = "json",
+                        queue: str = "200", token: str | None = None):
         """Every tick's frame (or every n-th: ?rate=HZ), JSON or ?format=msgpack. A client that
-        falls behind more than ?queue frames loses the oldest and gets {"dropped": total}."""
+        falls behind more than ?queue frames loses the oldest and gets {"dropped": total}.
+        A bad parameter closes the connection (1008) with a reason naming it."""
         try:
             if not _is_loopback(ws.client.host if ws.client else None):
                 auth.check(f"Bearer {token}" if token else ws.headers.get("authorization"))
-            if not 1 <= queue <= 100_000:
-                raise ValueError(f"queue must be in [1, 100000], got {queue}")
-            sub = service.telemetry.subscribe(rate, format, queue)
+            frames = _query_number("queue", queue, int)
+            if not 1 <= frames <= 100_000:
+                raise ValueError(f"queue must be in [1, 100000], got {frames}")
+            rate_hz = None if rate is None else _query_number("rate", rate, float)
+            sub = service.telemetry.subscribe(rate_hz, format, frames)
         except (ValueError, AuthenticationError) as exc:
-            await ws.close(code=1008, reason=str(exc)[:120])
+            # accepted first, then closed: a close before the handshake reaches the client
+            # only as HTTP 403, without the reason
+            await ws.accept()
+            await ws.close(code=1008, reason=schemas.printable(str(exc))[:120])
             return
         await ws.accept()
         _small_send_buffers(ws)
@@ -299,6 +297,13 @@ def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
             sender.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await sender
+
+
+def _query_number(name: str, text: str, kind: type) -> float | int:
+    try:
+        return kind(text)
+    except ValueError:
+        raise ValueError(f"{name} must be a number, got {text[:20]!r}") from None
 
 
 SEND_BUFFER_BYTES = 16384

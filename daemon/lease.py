@@ -10,6 +10,7 @@ curl needs no ceremony).
 
 from __future__ import annotations
 
+import errno
 import hmac
 import logging
 import os
@@ -25,11 +26,13 @@ log = logging.getLogger("antiswing.daemon.lease")
 
 
 def load_or_create_token(path: str | Path) -> tuple[str, bool]:
-    """The token stored at `path`, created (mode 0600) when absent; returns (token, created)."""
+    """The token stored at `path`, created (mode 0600) when absent; returns (token, created).
+    A symbolic link there is refused, never followed: whoever could plant one would have the
+    daemon write (or chmod) the file it points to."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
     try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
     except FileExistsError:
         return _read_token(path), False
     except OSError as exc:
@@ -41,12 +44,22 @@ def load_or_create_token(path: str | Path) -> tuple[str, bool]:
 
 
 def _read_token(path: Path) -> str:
-    mode = path.stat().st_mode
-    if mode & (stat.S_IRWXG | stat.S_IRWXO):
-        # A token others can read is no secret: tighten it rather than refuse to start.
-        log.warning("token file %s was readable by others; setting mode 0600", path)
-        os.chmod(path, 0o600)
-    token = path.read_text(encoding="utf-8").strip()
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError as exc:
+        why = "it is a symbolic link (delete it; the daemon makes a new token file)" \
+            if exc.errno == errno.ELOOP else exc.strerror
+        raise ConfigError(f"cannot use token file {path}: {why}") from exc
+    with os.fdopen(fd, "rb") as handle:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ConfigError(f"token file {path} is not a regular file")
+        if info.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
+            # A token others can read is no secret: tighten it rather than refuse to start
+            # (on the open file itself, so no link swapped in meanwhile is followed).
+            log.warning("token file %s was readable by others; setting mode 0600", path)
+            os.fchmod(fd, 0o600)
+        token = handle.read(4096).decode("utf-8", errors="replace").strip()
     if len(token) < 16:
         raise ConfigError(f"token file {path} holds no usable token (delete it to make a new one)")
     return token

@@ -3,6 +3,13 @@
 Models are strict (a string is not a number, `true` is not 1) and forbid unknown keys (a typo
 such as `x_mm` is an error, not a silently ignored field). Ranges here are the sanity bounds of
 a laboratory crane; the soft travel limits of the config are checked when a motion is planned.
+Free text a client sends (a stop reason, a lease's client name) is bounded in length and has its
+control characters escaped: it reaches log lines and the status, where a newline or a NUL
+would forge or break a line.
+
+A body is read only after the route's guard has accepted the token (`parsed`): FastAPI reads
+body parameters before it runs any dependency, so an anonymous client could make the daemon
+parse whatever it sends before being told 401.
 """
 
 from __future__ import annotations
@@ -10,7 +17,9 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field
+from fastapi import Depends, Request
+from fastapi.exceptions import RequestValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,120}$"
 
@@ -18,6 +27,22 @@ NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,120}$"
 def bounded(low: float, high: float, doc: str, *, exclusive_low: bool = False):
     limits = {"gt": low} if exclusive_low else {"ge": low}
     return Annotated[float, Field(allow_inf_nan=False, le=high, description=doc, **limits)]
+
+
+def printable(text: str, keep: str = "") -> str:
+    """`text` with every non-printable character (newline, NUL, U+2028 …) but those in `keep`
+    written as its escape (`\\n`, `\\x00`, `\\u2028`): one client string, one line."""
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() or ch in keep
+                   else ch.encode("unicode_escape").decode("ascii") for ch in text)
+
+
+def client_text(max_length: int, min_length: int = 0, keep: str = ""):
+    """A client's free text: at most `max_length` characters as sent, control characters
+    escaped (see `printable`)."""
+    return Annotated[str, Field(min_length=min_length, max_length=max_length),
+                     AfterValidator(lambda text: printable(text, keep))]
 
 
 class Body(BaseModel):
@@ -65,7 +90,7 @@ class JogBody(Body):
 
 class StopBody(Body):
     kind: Literal["emergency", "protective"] = "emergency"
-    reason: Annotated[str, Field(max_length=200)] = "operator"
+    reason: client_text(200) = "operator"
 
 
 # A controller parameter: a number, a switch (friction_compensation) or a fuzzy rule table.
@@ -91,11 +116,11 @@ class CraneBody(Body):
 
 class RecordBody(Body):
     name: RecordName | None = None
-    notes: Annotated[str, Field(max_length=2000)] | None = None
+    notes: client_text(2000, keep="\n\t") | None = None      # several lines are fine
 
 
 class LeaseBody(Body):
-    client: Annotated[str, Field(min_length=1, max_length=80)]
+    client: client_text(80, min_length=1)
     ttl_s: bounded(1.0, 3600.0, "seconds without a command before the lease lapses") = 30.0
 
 
@@ -112,3 +137,30 @@ class FrictionBody(Body):
     axis: Literal["x", "gamma"] = "x"
     zero_band: bounded(0.0, 10.0, "velocity band left out [m/s or rad/s]",
                        exclusive_low=True) | None = None
+
+
+def parsed(model: type[Body], optional: bool = False):
+    """A dependency giving the request's body as `model`, read when it is resolved: list it
+    after the route's guard (dependencies run in order) and the token is checked first.
+    pydantic's own JSON parser reads it: invalid UTF-8, deep nesting, integers of thousands of
+    digits are refusals like any other (the json module raised past FastAPI's handlers).
+    `optional`: an empty body is the model's defaults."""
+
+    async def body(request: Request) -> Body:
+        raw = await request.body()
+        if optional and not raw.strip():
+            return model()
+        try:
+            return model.model_validate_json(raw)
+        except ValidationError as exc:
+            errors = exc.errors(include_url=False, include_context=False, include_input=False)
+            raise RequestValidationError([{**e, "loc": ("body", *e["loc"])} for e in errors]) \
+                from None
+
+    return Depends(body)
+
+
+def openapi_body(model: type[Body], required: bool = True) -> dict:
+    """The `openapi_extra` that documents a body read by `parsed` (FastAPI cannot see it)."""
+    return {"requestBody": {"required": required, "content": {
+        "application/json": {"schema": model.model_json_schema()}}}}

@@ -18,6 +18,9 @@ from typing import Any
 import msgpack
 
 FORMATS = ("json", "msgpack")
+# The slowest stream: a frame every 10 s. Any rate in (0, 0.1) would be a connection that
+# (nearly) never sends; 1e-300 Hz was accepted and waited for tick 1e302.
+MIN_RATE_HZ = 0.1
 
 
 def encode(frame: dict[str, Any], fmt: str) -> bytes | str:
@@ -71,8 +74,9 @@ class TelemetryHub:
         if fmt not in FORMATS:
             raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
         rate = self.rate_hz if rate_hz is None else rate_hz
-        if not (math.isfinite(rate) and 0 < rate <= self.rate_hz):
-            raise ValueError(f"rate must be in (0, {self.rate_hz:g}] Hz, got {rate_hz}")
+        if not (math.isfinite(rate) and MIN_RATE_HZ <= rate <= self.rate_hz):
+            raise ValueError(f"rate must be in [{MIN_RATE_HZ:g}, {self.rate_hz:g}] Hz, "
+                             f"got {rate_hz:g}")
         sub = Subscriber(max(1, round(self.rate_hz / rate)), fmt, maxlen)
         self.subscribers.add(sub)
         return sub

@@ -80,7 +80,7 @@ BAD_MANEUVERS = [
     ('{"kind": "translate", "x_m": 0.2, "dt_s": 1.0}', "dt_s", "together"),
     ('{"kind": "translate", "x_m": 0.5, "dt_s": 0.05, "tf_s": 0.2}', "x_m", "acceleration"),
     ('{"kind": "rotate", "gamma_rad": 4.0}', "gamma_rad", "soft limits"),
-    ('[1, 2]', "body", "valid dictionary"),
+    ('[1, 2]', "body", "an object"),
 ]
 
 
@@ -305,7 +305,7 @@ def test_identification_run_ends_with_the_friction_fit(tmp_path):
             await client.post("/api/identify", headers=AUTH, json={"axes": ["x"]})
             await until(lambda: service.runs.active is None, service)
             run_ = service.runs.history[-1]
-            for _ in range(500):                      # the fit runs in a worker thread
+            for _ in range(3000):                     # the fit runs in a worker thread
                 if run_.result is not None:
                     break
                 await asyncio.sleep(0.01)

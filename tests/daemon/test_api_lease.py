@@ -77,3 +77,30 @@ def test_lease_release_only_by_its_holder():
         lease.release("not-it")
     lease.release(mine)
     assert lease.describe() == {"held": False, "client": None, "expires_in_s": None}
+
+
+def test_symlinked_token_file_is_refused_and_its_target_left_alone(tmp_path):
+    target = tmp_path / "someone-elses-file"
+    target.write_text("y" * 43 + "\n")
+    os.chmod(target, 0o644)
+    link = tmp_path / "token"
+    link.symlink_to(target)
+    with pytest.raises(ConfigError, match="symbolic link"):
+        load_or_create_token(link)
+    assert oct(target.stat().st_mode & 0o777) == "0o644"      # not chmod'ed through the link
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    with pytest.raises(ConfigError, match="symbolic link"):
+        load_or_create_token(dangling)
+    assert not (tmp_path / "nowhere").exists()                 # nor created through it
+
+
+def test_token_file_that_is_not_a_regular_file_is_refused(tmp_path):
+    os.mkfifo(tmp_path / "token")
+    with pytest.raises(ConfigError, match="not a regular file"):
+        load_or_create_token(tmp_path / "token")
+
+
+@pytest.mark.parametrize("scheme", ["Bearer", "bearer", "BEARER"])
+def test_bearer_scheme_is_case_insensitive_as_http_says(scheme):
+    Auth("s3cret-token-of-the-daemon").check(f"{scheme} s3cret-token-of-the-daemon")

@@ -1,0 +1,102 @@
+"""A bound on request bodies, before anything reads them: no client can make the daemon parse
+megabytes (pure ASGI middleware, outermost but for the server-error guard).
+
+Why 16 KiB: every body the schemas accept fits in it when written without needless escapes
+(the largest, a controller with 32 parameters each a full 7 × 7 fuzzy rule table, is about
+12 kB; recording notes of 2000 characters are at most 8 kB of UTF-8); a real request is under
+1 kB. There is no upload route: recordings are written by the daemon itself. Beyond the bound a
+body can only be a mistake or an attack, and parsing it would hold the GIL for seconds, time the
+100 Hz control thread needs (10 MB of JSON: 4 s, 44 MB of error body, hundreds of missed ticks).
+
+Two ways a body can be too large, both refused without reading it:
+- a Content-Length over the bound: answered 413 at once, nothing read;
+- no Content-Length (chunked) or a false one: the bytes are counted as they arrive, and the
+  read that passes the bound raises BodyTooLargeError, which this middleware answers with 413.
+Paths in `always_read` (the e-stop, which must stop the crane whatever it is sent) are never
+answered here: their handler gets the BodyTooLargeError on its first read and treats the body
+as unreadable. Every 413 says `Connection: close`, so the server drops the rest of the body
+instead of draining it.
+"""
+
+from __future__ import annotations
+
+import json
+
+from antiswing.errors import BodyTooLargeError
+
+MAX_BODY_BYTES = 16 * 1024
+
+
+def declared_length(scope) -> int | None:
+    """The request's Content-Length, or None when it has none (chunked) or an unreadable one."""
+    for name, value in scope.get("headers", ()):
+        if name.lower() == b"content-length":
+            return int(value) if value.isdigit() else None
+    return None
+
+
+class BodyLimit:
+    """Refuse HTTP request bodies over `max_bytes` with 413 {"error": …, "field": null}."""
+
+    def __init__(self, app, max_bytes: int = MAX_BODY_BYTES,
+                 always_read: frozenset[str] = frozenset()) -> None:
+        self.app, self.max_bytes, self.always_read = app, max_bytes, always_read
+
+    def too_large(self, seen: str) -> BodyTooLargeError:
+        return BodyTooLargeError(f"body: larger than the {self.max_bytes} bytes a request may "
+                                 f"carry ({seen})")
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = declared_length(scope)
+        if declared is not None and declared > self.max_bytes:
+            refusal = self.too_large(f"Content-Length {declared}")
+            if scope.get("path") not in self.always_read:
+                await self.refuse(send, refusal)
+                return
+            receive = _raising(refusal)
+        else:
+            receive = self._counting(receive)
+        started = False
+
+        async def tracking_send(message) -> None:
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, tracking_send)
+        except BodyTooLargeError as exc:
+            if started:
+                raise
+            await self.refuse(send, exc)
+
+    def _counting(self, receive):
+        received = 0
+
+        async def counted():
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > self.max_bytes:
+                    raise self.too_large(f"{received} bytes arrived")
+            return message
+
+        return counted
+
+    @staticmethod
+    async def refuse(send, exc: BodyTooLargeError) -> None:
+        content = json.dumps({"error": str(exc), "field": None}).encode()
+        await send({"type": "http.response.start", "status": 413, "headers": [
+            (b"content-type", b"application/json"), (b"content-length", str(len(content)).encode()),
+            (b"connection", b"close")]})
+        await send({"type": "http.response.body", "body": content})
+
+
+def _raising(exc: BodyTooLargeError):
+    async def receive():
+        raise exc
+    return receive
