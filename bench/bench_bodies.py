@@ -1,13 +1,16 @@
 """Benchmark: large request bodies neither stall the 100 Hz loop nor delay an e-stop.
 
 `antiswing daemon` on the simulated crane (its own process, real uvicorn on 127.0.0.1, started
-as bench_daemon.py does), measured twice in this run: alone (the baseline), then while 6 clients
-send 10 MB JSON bodies (an object of 700 000 keys) back to back: two with Content-Length to
-/api/lease, two chunked to /api/maneuver without a token, two chunked to /api/controller with
-it. In each phase: missed ticks (started more than a period late, and deadlines skipped;
-target 0 under load), tick lateness p99, and the latency of e-stops sent while the trolley jogs,
-from the POST to the first telemetry frame with zero drive output (target <= 2 ticks under
-load). Prints both phases and their ratios.
+as bench_daemon.py does), measured three times in this run: alone (the baseline); while 6
+clients send 10 MB JSON bodies (an object of 700 000 keys) back to back: two with
+Content-Length to /api/lease, two chunked to /api/maneuver without a token, two chunked to
+/api/controller with it; and while the same 6 clients send the same requests with 1.4 kB
+bodies (the second baseline: the same flood of requests, nothing large). In each phase: missed
+ticks (started more than a period late, and deadlines skipped; target 0 under load), tick
+lateness p99, and the latency of e-stops sent while the trolley jogs, from the POST to the first
+telemetry frame with zero drive output (target <= 2 ticks under load). The clients run in their
+own process at the lowest priority: on one machine their sending would otherwise compete with
+the daemon for the CPU, which a remote client does not. Prints the phases and their ratios.
 
     .venv/bin/python bench/bench_bodies.py [--seconds 20] [--estops 10] [--megabytes 10]
 """
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import socket
 import subprocess
 import sys
@@ -31,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_daemon import PERIOD, _frames, _handshake, _pong, machine, ms, start_daemon  # noqa: E402
 
 # (method, path, chunked, with the token)
+SMALL_MB = 0.0015     # the second baseline's bodies: 105 keys, 1.4 kB, within the bound
 CLIENTS = (("POST", "/api/lease", False, False), ("POST", "/api/lease", False, False),
            ("POST", "/api/maneuver", True, False), ("POST", "/api/maneuver", True, False),
            ("PUT", "/api/controller", True, True), ("PUT", "/api/controller", True, True))
@@ -38,7 +43,8 @@ CLIENTS = (("POST", "/api/lease", False, False), ("POST", "/api/lease", False, F
 
 # --- the load: raw sockets, so that the client side costs next to nothing ----------------------
 def big_body(megabytes: float) -> bytes:
-    keys = int(700_000 * megabytes / 10)
+    """An object of 70 000 keys a megabyte (10 MB: the 700 000 keys of the issue)."""
+    keys = max(1, int(70_000 * megabytes))
     return json.dumps({f"k{i}": i for i in range(keys)}).encode()
 
 
@@ -73,6 +79,7 @@ def _request(port: int, method: str, path: str, chunked: bool, token: str | None
 
 
 def run_load(port: int, token: str, megabytes: float, end: float) -> dict:
+    os.nice(19)
     body, results = big_body(megabytes), []
 
     def client(method, path, chunked, with_token):
@@ -97,6 +104,12 @@ class Telemetry(threading.Thread):
         self.sock, rest = _handshake(url.replace("http", "ws") + "/api/telemetry")
         self.buffer, self.frames, self.running = bytearray(rest), [], True
 
+    def stop(self) -> None:
+        """Leave, so that the daemon's shutdown need not wait for this connection."""
+        self.running = False
+        self.join()
+        self.sock.close()
+
     def run(self) -> None:
         self.sock.setblocking(True)
         self.sock.settimeout(0.5)
@@ -108,6 +121,7 @@ class Telemetry(threading.Thread):
             for opcode, payload in _frames(self.buffer):
                 if opcode == 0x9:
                     _pong(self.sock, payload)
+                    self.sock.settimeout(0.5)        # _pong leaves it non-blocking
                 elif opcode == 0x1:
                     frame = json.loads(payload)
                     if "seq" in frame:
@@ -134,17 +148,18 @@ def estop_latency(client, telemetry: Telemetry, auth: dict, direction: int) -> f
     raise SystemExit("no frame with zero output within 10 s of the e-stop")
 
 
-def phase(url: str, auth: dict, telemetry: Telemetry, args, load: bool) -> dict:
+def phase(url: str, auth: dict, telemetry: Telemetry, args, megabytes: float | None) -> dict:
+    """One measurement; `megabytes`: the size of the 6 clients' bodies (None: no clients)."""
     import httpx
 
     with httpx.Client(base_url=url, timeout=30) as client:
         client.post("/api/loop/reset-stats", headers=auth).raise_for_status()
         end = time.time() + args.seconds
         loader = None
-        if load:
+        if megabytes is not None:
             token = auth["Authorization"].split()[1]
             loader = subprocess.Popen([sys.executable, __file__, "--load-only",
-                                       url.rsplit(":", 1)[1], token, str(args.megabytes),
+                                       url.rsplit(":", 1)[1], token, str(megabytes),
                                        str(end)], stdout=subprocess.PIPE, text=True)
             time.sleep(1.0)                       # the bodies are flowing
         gap = (end - time.time() - 1.0) / args.estops
@@ -162,7 +177,8 @@ def phase(url: str, auth: dict, telemetry: Telemetry, args, load: bool) -> dict:
 def report_phase(name: str, r: dict) -> None:
     loop, late = r["loop"], r["loop"]["lateness_ms"]
     lat = r["estop_s"]
-    print(f"{name}: {late['count']} ticks; missed ticks (started > 10 ms late) "
+    print(f"{name} (control thread {'SCHED_FIFO' if loop['realtime'] else 'not real-time'}): "
+          f"{late['count']} ticks; missed ticks (started > 10 ms late) "
           f"{loop['late_ticks']}, deadlines skipped {loop['missed_ticks']}, overruns "
           f"{loop['overruns']}; lateness p99 {late['p99']:.3f} ms, max {late['max']:.2f} ms")
     print(f"  e-stop to zero output ({len(lat)} e-stops): median {ms(lat, 50):.2f} ms "
@@ -201,21 +217,31 @@ def main() -> None:
         try:
             telemetry = Telemetry(url)
             telemetry.start()
-            base = phase(url, auth, telemetry, args, load=False)
-            loaded = phase(url, auth, telemetry, args, load=True)
-            telemetry.running = False
+            base = phase(url, auth, telemetry, args, None)
+            loaded = phase(url, auth, telemetry, args, args.megabytes)
+            small = phase(url, auth, telemetry, args, SMALL_MB)
+            telemetry.stop()
             rss = next(line for line in Path(f"/proc/{proc.pid}/status").read_text()
                        .splitlines() if line.startswith("VmHWM"))
         finally:
             proc.terminate()
-            proc.wait(20)
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                print("the daemon did not stop within 20 s of SIGTERM; its log ends:\n" +
+                      "".join((Path(tmp) / "daemon.log").read_text().splitlines(True)[-15:]))
+                proc.kill()
+                proc.wait()
     report_phase("baseline, no load", base)
     report_phase(f"under 6 clients sending {args.megabytes:g} MB bodies", loaded)
-    b, l = base["loop"], loaded["loop"]
-    print(f"ratios loaded/baseline: missed ticks {ratio(l['late_ticks'], b['late_ticks'])}, "
-          f"lateness p99 {ratio(l['lateness_ms']['p99'], b['lateness_ms']['p99'])}, e-stop "
-          f"median {ratio(ms(loaded['estop_s'], 50), ms(base['estop_s'], 50))}, e-stop max "
-          f"{ratio(loaded['estop_s'].max(), base['estop_s'].max())}")
+    small_name = f"{len(big_body(SMALL_MB))}-byte bodies"
+    report_phase(f"under the same 6 clients sending {small_name} (within the bound)", small)
+    for name, b in (("no load", base), (small_name, small)):
+        print(f"ratios {args.megabytes:g} MB bodies / {name}: missed ticks "
+              f"{ratio(loaded['loop']['late_ticks'], b['loop']['late_ticks'])}, lateness p99 "
+              f"{ratio(loaded['loop']['lateness_ms']['p99'], b['loop']['lateness_ms']['p99'])}, "
+              f"e-stop median {ratio(ms(loaded['estop_s'], 50), ms(b['estop_s'], 50))}, "
+              f"e-stop max {ratio(loaded['estop_s'].max(), b['estop_s'].max())}")
     print(f"daemon peak RSS: {rss.split(':', 1)[1].strip()}")
 
 

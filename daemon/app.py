@@ -1,4 +1,4 @@
-"""The daemon's HTTP face (CONTRACTS §5): REST under /api, telemetry on the WebSocket.
+"""The daemon's HTTP face (docs/daemon.md): REST under /api, telemetry on the WebSocket.
 
 Handlers validate, authorise and hand the work to the control loop (`service.call`); they
 never touch the driver themselves. Every refusal is a JSON body {"error": why, "field": …}
@@ -64,7 +64,7 @@ def _guards(auth: Auth, lease: Lease):
     body is read (`schemas.parsed`)."""
 
     def token(authorization: str | None = Header(None)) -> None:
-        """Prefix and case of the scheme are HTTP's: `Bearer`, `bearer` and `BEARER` alike."""
+        """The token, no lease (taking the lease, the workbench)."""
         auth.check(authorization)
 
     def operator(authorization: str | None = Header(None),
@@ -74,7 +74,7 @@ def _guards(auth: Auth, lease: Lease):
         lease.check(x_lease)
 
     def reader(request: Request, authorization: str | None = Header(None)) -> None:
-        """Reading needs no token from loopback (CONTRACTS §5); from elsewhere it does."""
+        """Reading needs no token from loopback; from elsewhere it does."""
         if not _is_loopback(request.client.host if request.client else None):
             auth.check(authorization)
 

@@ -15,7 +15,8 @@ Two ways a body can be too large, both refused without reading it:
 Paths in `always_read` (the e-stop, which must stop the crane whatever it is sent) are never
 answered here: their handler gets the BodyTooLargeError on its first read and treats the body
 as unreadable. Every 413 says `Connection: close`, so the server drops the rest of the body
-instead of draining it.
+instead of draining it. (FastAPI's own `max_body_size` answers in its format, not ours, and
+would refuse the e-stop.)
 """
 
 from __future__ import annotations

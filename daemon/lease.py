@@ -66,7 +66,8 @@ def _read_token(path: Path) -> str:
 
 
 class Auth:
-    """Checks `Authorization: Bearer <token>` headers in constant time."""
+    """Checks `Authorization: Bearer <token>` headers in constant time. The scheme is matched
+    in any case (`bearer`, `BEARER`), as HTTP says auth schemes are."""
 
     def __init__(self, token: str) -> None:
         self._token = token.encode()

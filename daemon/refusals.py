@@ -98,6 +98,10 @@ def install(app: FastAPI, data_dir: Path) -> None:
         response.headers.update(exc.headers or {})
         return response
 
+    @app.exception_handler(Exception)
+    async def bug(request: Request, exc: Exception):   # the traceback still goes to the log
+        return refusal(500, f"internal error ({type(exc).__name__}); the daemon's log has it")
+
     for error_type, status in STATUS:
         def handler(request: Request, exc: Exception, status=status):
             message = public(_message(exc), data_dir)

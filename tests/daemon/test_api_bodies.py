@@ -8,6 +8,7 @@ import logging
 import httpx
 import pytest
 
+from antiswing.daemon.app import create_app
 from antiswing.daemon.bodylimit import MAX_BODY_BYTES
 from antiswing.daemon.loop import RealClock
 from antiswing.daemon.server import BackgroundServer
@@ -259,3 +260,20 @@ def test_ten_megabyte_bodies_over_a_real_server(tmp_path):
     assert_refusal(with_token, 413)
     assert stop.status_code == 200 and status["stop"]["latched"]
     assert max(len(r.content) for r in (declared, anonymous, with_token, stop)) < 1000
+
+
+def test_an_internal_error_is_answered_in_the_format_too(tmp_path):
+    service = make_service(tmp_path)
+
+    def broken():
+        raise ZeroDivisionError("a bug")
+
+    service.describe_controller = broken
+    transport = httpx.ASGITransport(app=create_app(service, TOKEN), raise_app_exceptions=False)
+
+    async def scenario():
+        async with httpx.AsyncClient(transport=transport, base_url="http://daemon") as client:
+            return await client.get("/api/controller")
+
+    refusal = assert_refusal(run(scenario()), 500, field=None)
+    assert "ZeroDivisionError" in refusal["error"] and "a bug" not in refusal["error"]

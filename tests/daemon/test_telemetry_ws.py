@@ -13,6 +13,7 @@ import websockets
 
 from antiswing.daemon.loop import RealClock
 from antiswing.daemon.server import BackgroundServer
+from antiswing.daemon.telemetry import TelemetryHub
 from daemon_harness import TOKEN, make_service
 
 pytestmark = pytest.mark.integration
@@ -104,3 +105,35 @@ def test_stalled_client_drops_its_oldest_frames_while_another_keeps_full_rate(tm
     seqs, gaps = rate_and_gaps(got)
     assert gaps == 0 and len(seqs) >= 0.8 * 100 * elapsed
     assert service.telemetry.frames > len(seqs)
+
+
+@pytest.mark.parametrize("query, named", [
+    ("rate=1e-300", "rate"),          # accepted once, and then waited for tick 1e302
+    ("rate=0", "rate"),
+    ("rate=nan", "rate"),
+    ("rate=101", "rate"),
+    ("rate=fast", "rate"),
+    ("queue=0", "queue"),
+    ("queue=many", "queue"),
+    ("format=xml", "format"),
+])
+def test_bad_stream_parameter_closes_with_a_reason_naming_it(tmp_path, query, named):
+    service = make_service(tmp_path, clock=RealClock())
+    with BackgroundServer(service, TOKEN) as server:
+        url = server.url.replace("http", "ws") + "/api/telemetry?" + query
+
+        async def connect():
+            async with websockets.connect(url) as ws:
+                with pytest.raises(websockets.ConnectionClosed) as closed:
+                    await asyncio.wait_for(ws.recv(), 5)
+                return closed.value.rcvd
+
+        received = asyncio.run(connect())
+    assert received.code == 1008 and received.reason.startswith(named)
+
+
+def test_slowest_rate_is_a_frame_every_ten_seconds():
+    hub = TelemetryHub(rate_hz=100.0)
+    assert hub.subscribe(0.1).every == 1000 and hub.subscribe(100.0).every == 1
+    with pytest.raises(ValueError, match="rate must be in \\[0.1, 100\\] Hz"):
+        hub.subscribe(0.09)
