@@ -51,42 +51,16 @@ class BodyLimit:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        declared = declared_length(scope)
-        if declared is not None and declared > self.max_bytes:
-            refusal = self.too_large(f"Content-Length {declared}")
-            if scope.get("path") not in self.always_read:
-                await self.refuse(send, refusal)
-                return
-            receive = _raising(refusal)
-        else:
-            receive = self._counting(receive)
-        started = False
-
-        async def tracking_send(message) -> None:
-            nonlocal started
-            started = started or message["type"] == "http.response.start"
-            await send(message)
-
+        body = _Body(self, scope, receive, send)
+        if body.declared_too_large and scope.get("path") not in self.always_read:
+            await self.refuse(send, self.too_large(f"Content-Length {body.declared}"))
+            return
         try:
-            await self.app(scope, receive, tracking_send)
+            await self.app(scope, body.receive, body.send)
         except BodyTooLargeError as exc:
-            if started:
+            if body.started:
                 raise
             await self.refuse(send, exc)
-
-    def _counting(self, receive):
-        received = 0
-
-        async def counted():
-            nonlocal received
-            message = await receive()
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > self.max_bytes:
-                    raise self.too_large(f"{received} bytes arrived")
-            return message
-
-        return counted
 
     @staticmethod
     async def refuse(send, exc: BodyTooLargeError) -> None:
@@ -97,7 +71,34 @@ class BodyLimit:
         await send({"type": "http.response.body", "body": content})
 
 
-def _raising(exc: BodyTooLargeError):
-    async def receive():
-        raise exc
-    return receive
+class _Body:
+    """One request's body as the app reads it: counted and refused past the bound. A response
+    that starts before the body has been read to its end (a 401 that never looked at it) closes
+    the connection, so that the server does not parse the rest of it for nothing."""
+
+    def __init__(self, limit: BodyLimit, scope, receive, send) -> None:
+        self.limit, self._receive, self._send = limit, receive, send
+        self.declared = declared_length(scope)
+        self.declared_too_large = self.declared is not None and self.declared > limit.max_bytes
+        chunked = any(name.lower() == b"transfer-encoding" for name, _ in scope["headers"])
+        self.complete = not chunked and not self.declared
+        self.received, self.started = 0, False
+
+    async def receive(self):
+        if self.declared_too_large:
+            raise self.limit.too_large(f"Content-Length {self.declared}")
+        message = await self._receive()
+        if message["type"] == "http.request":
+            self.received += len(message.get("body", b""))
+            if self.received > self.limit.max_bytes:
+                raise self.limit.too_large(f"{self.received} bytes arrived")
+            self.complete = not message.get("more_body", False)
+        return message
+
+    async def send(self, message) -> None:
+        if message["type"] == "http.response.start":
+            self.started = True
+            if not self.complete:
+                message = {**message, "headers": [*message.get("headers", ()),
+                                                  (b"connection", b"close")]}
+        await self._send(message)

@@ -20,6 +20,9 @@ from typing import Annotated, Literal, Union
 from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from starlette.requests import ClientDisconnect
+
+from antiswing.errors import InputError
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,120}$"
 
@@ -147,7 +150,10 @@ def parsed(model: type[Body], optional: bool = False):
     `optional`: an empty body is the model's defaults."""
 
     async def body(request: Request) -> Body:
-        raw = await request.body()
+        try:
+            raw = await request.body()
+        except ClientDisconnect:    # nobody will read the answer; no traceback in the log
+            raise InputError("body: the client left before sending all of it") from None
         if optional and not raw.strip():
             return model()
         try:

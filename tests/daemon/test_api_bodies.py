@@ -277,3 +277,45 @@ def test_an_internal_error_is_answered_in_the_format_too(tmp_path):
 
     refusal = assert_refusal(run(scenario()), 500, field=None)
     assert "ZeroDivisionError" in refusal["error"] and "a bug" not in refusal["error"]
+
+
+def test_a_response_before_the_body_was_read_closes_the_connection(tmp_path):
+    """A 401 that never looked at a chunked body: the server must not parse the rest of it to
+    keep the connection; an ordinary request keeps it."""
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            unread = await client.post("/api/maneuver", content=Chunks(10_000_000), headers=JSON)
+            read = await client.post("/api/jog", headers=AUTH, json={"x_dot": 0.0})
+            return unread, read
+
+    unread, read = run(scenario())
+    assert unread.status_code == 401 and unread.headers["connection"] == "close"
+    assert read.status_code in (200, 409) and "connection" not in read.headers
+
+
+def test_a_client_that_leaves_mid_body_is_no_server_error(tmp_path):
+    service = make_service(tmp_path)
+    messages = [{"type": "http.request", "body": b'{"kind": ', "more_body": True},
+                {"type": "http.disconnect"}]
+    sent = []
+
+    async def receive():
+        return messages.pop(0)
+
+    async def send(message):
+        sent.append(message)
+
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
+             "scheme": "http", "path": "/api/maneuver", "raw_path": b"/api/maneuver",
+             "query_string": b"", "root_path": "", "server": ("daemon", 80),
+             "client": ("127.0.0.1", 1), "headers": [(b"authorization", AUTH["Authorization"]
+                                                      .encode()), (b"transfer-encoding", b"chunked")]}
+
+    async def scenario():
+        async with api(service):
+            await create_app(service, TOKEN)(scope, receive, send)
+
+    run(scenario())
+    assert sent[0]["status"] == 422
