@@ -52,7 +52,8 @@ def _request(port: int, method: str, path: str, chunked: bool, token: str | None
              body: bytes) -> tuple:
     """One request with `body`; (status, response bytes, seconds). The server may answer and
     close before the body is sent: that is the point, not an error."""
-    head = [f"{method} {path} HTTP/1.1", f"Host: 127.0.0.1:{port}", "Content-Type: application/json",
+    head = [f"{method} {path} HTTP/1.1", f"Host: 127.0.0.1:{port}",
+            "Content-Type: application/json",
             "Connection: close"]
     head += ["Transfer-Encoding: chunked"] if chunked else [f"Content-Length: {len(body)}"]
     head += [f"Authorization: Bearer {token}"] if token else []

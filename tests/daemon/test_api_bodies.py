@@ -310,8 +310,9 @@ def test_a_client_that_leaves_mid_body_is_no_server_error(tmp_path):
     scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST",
              "scheme": "http", "path": "/api/maneuver", "raw_path": b"/api/maneuver",
              "query_string": b"", "root_path": "", "server": ("daemon", 80),
-             "client": ("127.0.0.1", 1), "headers": [(b"authorization", AUTH["Authorization"]
-                                                      .encode()), (b"transfer-encoding", b"chunked")]}
+             "client": ("127.0.0.1", 1),
+             "headers": [(b"authorization", AUTH["Authorization"].encode()),
+                         (b"transfer-encoding", b"chunked")]}
 
     async def scenario():
         async with api(service):
