@@ -83,3 +83,7 @@ class AnalysisCrashedError(UnavailableError):
 
 class AnalysisCancelledError(UnavailableError):
     """An analysis was stopped before it finished: its caller gave up or the daemon shuts down."""
+
+
+class BodyTooLargeError(AntiswingError, ValueError):
+    """A request body is larger than the daemon reads (HTTP 413); raised while it arrives."""

@@ -111,17 +111,17 @@ def data_dir(tmp_path):
     return tmp_path
 
 
-BAD_FILES = {   # name: (status, words of the refusal)
-    "badjson": (422, "badjson.json: not valid JSON: Expecting value at line 1 column 11"),
-    "alist": (422, "alist.json: the sidecar must be a JSON object"),
-    "deep": (422, "deep.json: not valid JSON: nested more than 32 levels deep at line 1 "
+BAD_FILES = {   # name: (status, words of the refusal; the file is named as the recording, not by path)
+    "badjson": (422, "not valid JSON: Expecting value at line 1 column 11"),
+    "alist": (422, "the sidecar must be a JSON object"),
+    "deep": (422, "not valid JSON: nested more than 32 levels deep at line 1 "
                   "column 33"),
-    "binary": (422, "binary.json line 1: not UTF-8 text"),
-    "huge_x": (422, "huge_x.csv line 101, column 'x': 1e+308 m is beyond the plausible"),
-    "huge_u": (422, "huge_u.csv line 101, column 'u_x': 1e+308 V is beyond the plausible"),
+    "binary": (422, "line 1: not UTF-8 text"),
+    "huge_x": (422, "line 101, column 'x': 1e+308 m is beyond the plausible"),
+    "huge_u": (422, "line 101, column 'u_x': 1e+308 V is beyond the plausible"),
     "folder": (422, "recording 'folder' is not a regular file (it is a directory)"),
     "pipe": (422, "recording 'pipe' is not a regular file (it is a named pipe (FIFO))"),
-    "pipeside": (422, "pipeside.json: not a regular file (it is a named pipe (FIFO))"),
+    "pipeside": (422, "not a regular file (it is a named pipe (FIFO))"),
 }
 
 
