@@ -74,7 +74,8 @@ def validation_refusal(exc: RequestValidationError) -> JSONResponse:
     return refusal(422, f"{field or 'body'}: {first.get('msg')}", field, detail=detail, **more)
 
 
-_DIRECTORIES = re.compile(r"(?<![\w.~-])/(?:[^\s/'\":,()]+/)+")
+# a server directory, not the API's own routes (an error may say "POST /api/reset first")
+_DIRECTORIES = re.compile(r"(?<![\w.~-])/(?!api/)(?:[^\s/'\":,()]+/)+")
 
 
 def public(message: str, data_dir: Path) -> str:

@@ -320,3 +320,12 @@ def test_a_client_that_leaves_mid_body_is_no_server_error(tmp_path):
 
     run(scenario())
     assert sent[0]["status"] == 422
+
+
+def test_server_paths_go_but_the_apis_own_routes_stay(tmp_path):
+    from antiswing.daemon.refusals import public
+
+    assert public(f"cannot read {tmp_path}/run.csv: no", tmp_path) == "cannot read recording run: no"
+    assert public("cannot read /etc/antiswing/crane.json", tmp_path) == "cannot read crane.json"
+    assert public("stop latched; POST /api/reset first", tmp_path) == \
+        "stop latched; POST /api/reset first"

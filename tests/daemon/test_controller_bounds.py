@@ -281,6 +281,9 @@ def test_rest_refuses_bad_gains_with_422_naming_the_field_and_the_law_keeps_runn
             arrived = service.last_sample.x
             chosen = await put(client, {"name": "delay2", "params": {"k_del": 0.33,
                                                                      "tau_del": 0.31}})
+            # the load still swings after the PD's move: a crane change is taken at rest or,
+            # as here, with the drives off; the running law is checked for the new cable
+            await client.post("/api/driver/disable", headers=AUTH)
             short = await put(client, {"cable_length_m": 0.05}, "/api/crane")
             status = (await client.get("/api/status")).json()
             return typo, unstable, kept, moved, arrived, chosen, short, status

@@ -46,8 +46,6 @@ def test_put_controller_is_designed_in_another_process_and_installed(tmp_path):
 @pytest.mark.parametrize("name", ["pd", "delay", "swing_pd", "fuzzy"])
 def test_every_daemon_controller_survives_the_trip_back(name):
     params = {"k_del": -60.0, "tau_del": 0.1} if name == "delay" else {}
-    if name == "fuzzy":
-        params = {"k_phi": 1.0, "k_phid": 1.0, "k_v": 1.0}
     controller = make_controller(name, CONFIG, **params)
     copy = pickle.loads(pickle.dumps(controller))
     measurement = {"x": 0.31, "gamma": 0.01, "phi": 0.02, "theta": -0.01}
