@@ -86,10 +86,11 @@ def _equation_rows(series: Series) -> tuple[np.ndarray, np.ndarray]:
     return at, weights / np.maximum(spread, 1e-9)
 
 
-def equation_error_step(series: Series, objective: Objective, theta: np.ndarray,
-                        fixed: int | None = None) -> np.ndarray:
-    """One Gauss-Newton step on the acceleration error (exact for linear parameters), leaving
-    parameter `fixed` where it is."""
+def equation_system(series: Series, objective: Objective, theta: np.ndarray,
+                    fixed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(J, r) of the weighted acceleration error at θ: finite-difference columns per
+    parameter (zero for parameter `fixed`) and the residual, for `solve_equation_step`
+    (calibrate stacks the systems of several recordings)."""
     at, weights = _equation_rows(series)
     base = model_accelerations(series, objective.model(theta), at)
     free = objective.free
@@ -104,14 +105,25 @@ def equation_error_step(series: Series, objective: Objective, theta: np.ndarray,
         shifted[i] += h
         columns.append(((model_accelerations(series, objective.model(shifted), at) - base)
                         * weights / h).ravel())
-    J = np.column_stack(columns)
-    r = ((series.ydd[at] - base) * weights).ravel()
+    return np.column_stack(columns), ((series.ydd[at] - base) * weights).ravel()
+
+
+def solve_equation_step(free, theta: np.ndarray, J: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """θ after one Gauss-Newton step on the system (J, r), inside the bounds of `free`."""
     usable = np.abs(J).sum(axis=0) > 1e-9
     theta = theta.copy()
     if usable.any():
         delta, *_ = np.linalg.lstsq(J[:, usable], r, rcond=None)
         theta[usable] += delta
-    return np.clip(theta, objective.free.low, objective.free.high)
+    return np.clip(theta, free.low, free.high)
+
+
+def equation_error_step(series: Series, objective: Objective, theta: np.ndarray,
+                        fixed: int | None = None) -> np.ndarray:
+    """One Gauss-Newton step on the acceleration error (exact for linear parameters), leaving
+    parameter `fixed` where it is."""
+    J, r = equation_system(series, objective, theta, fixed)
+    return solve_equation_step(objective.free, theta, J, r)
 
 
 def _grid(low: float, high: float, start: float, scale: float) -> np.ndarray:

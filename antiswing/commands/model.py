@@ -8,7 +8,7 @@ from pathlib import Path
 
 from antiswing.cli import UsageError, print_json
 
-ACTIONS = ("compare", "diagnose", "fit", "effects", "excite")
+ACTIONS = ("compare", "diagnose", "fit", "effects", "excite", "calibrate")
 
 
 def register(subparsers) -> None:
@@ -20,10 +20,15 @@ def register(subparsers) -> None:
                     "data; `fit` fits the listed effects and shows the error ladder; "
                     "`effects` lists the vocabulary; `excite` makes a lab-like identification "
                     "run (PD tracking of the references (39), (41)) on the simulated crane, "
-                    "optionally with hidden effects the sidecar does not mention.")
+                    "optionally with hidden effects the sidecar does not mention; "
+                    "`calibrate` fits the parameter file's motor gains, friction and cable "
+                    "length to one or more recordings and writes the result to --out.")
     parser.add_argument("action", choices=ACTIONS)
     parser.add_argument("recording", nargs="?", type=Path, metavar="REC.csv",
                         help="recording (CONTRACTS §2); its sidecar gives the crane parameters")
+    # only calibrate takes several recordings (one crane, fitted jointly)
+    parser.add_argument("more", nargs="*", type=Path, metavar="REC2.csv",
+                        help="calibrate: further recordings of the same crane")
     parser.add_argument("--model", default="", metavar="LIST",
                         help="effects to add to the base model, NAME[:AXIS],... (fitted)")
     parser.add_argument("--config", type=Path, default=None, metavar="P.json",
@@ -34,7 +39,8 @@ def register(subparsers) -> None:
                         help="also write pictures (PNG) into DIR")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     excite = parser.add_argument_group("excite")
-    excite.add_argument("--out", type=Path, metavar="REC.csv", help="recording to write")
+    excite.add_argument("--out", type=Path, metavar="PATH",
+                        help="excite: recording to write; calibrate: parameter file to write")
     excite.add_argument("--hidden", default="", metavar="LIST",
                         help="effects the simulated crane has, at their typical values; "
                              "written nowhere in the recording (a blind test)")
@@ -58,6 +64,11 @@ def run(args: argparse.Namespace) -> int:
         return _effects(args)
     if args.action == "excite":
         return _excite(args)
+    if args.action == "calibrate":
+        from antiswing.commands import model_calibrate
+        return model_calibrate.run(args, _progress)
+    if args.more:
+        raise UsageError(f"model {args.action} takes one recording, got {1 + len(args.more)}")
     if args.recording is None:
         raise UsageError(f"model {args.action} needs a recording REC.csv")
     horizon = DEFAULT_HORIZON_S if args.horizon is None else args.horizon

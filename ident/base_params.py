@@ -1,0 +1,220 @@
+"""The parameter file's own base parameters as a fitted vector θ, and what recordings cannot show.
+
+`calibrate` fits what a recording of the crane determines: the motor gain of each drive, its
+Coulomb and viscous friction (per direction where the parameter file already has direction
+fields) and the cable length. θ maps back to a valid parameter file (`config_at`); the cable
+length acts on the prediction through the `cable_length` effect, because a recording's series
+carries the nominal length it was loaded with. What the data cannot determine is said before
+fitting (`unobservable`: an axis that never moved, a load that never swung) and after it
+(`weakly_determined`: a standard error as large as the value, two parameters that move together).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from antiswing.ident.predict import STANDSTILL
+from antiswing.ident.series import CHANNELS, Series
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.effects import get, make_spec
+from antiswing.sim.params import CraneConfig, config_from_dict
+from antiswing.sim.sensors import encoder_resolutions
+
+AXES = ("x", "gamma")
+AXIS_NAMES = {"x": "trolley", "gamma": "slew axis"}
+RATE_UNITS = {"x": "m/s", "gamma": "rad/s"}
+# A drive moving for less than half a second (at 100 Hz) shows no friction curve and no gain.
+MIN_MOVING_SAMPLES = 50
+MOTION_COUNTS = 20       # encoder counts: a channel varying less is not moving (noise only)
+# Typical sizes on a lab crane [V, V s/unit]: steps, scaling, and the identifiability yardstick
+# of a parameter whose value is near zero.
+TYPICAL = {"coulomb": 0.3, "viscous": 0.3}
+MAX_RELATIVE_STDERR = 0.5   # a standard error above half the value: not determined
+MAX_CORRELATION = 0.995     # two estimates moving together this closely: only their combination
+CONSISTENT = 2.0            # standard errors: a file's value this close to the fit is not rejected
+NOT_FITTED = {
+    "crane.trolley_mass_kg": "not fitted: in the trolley's equation only the motor gain (the "
+                             "drive force per volt over the trolley mass) and the load/trolley "
+                             "mass ratio appear, so the trolley mass and the motor gain are only "
+                             "identifiable together",
+    "crane.load_mass_kg": "not fitted: it enters through the load/trolley mass ratio, which "
+                          "calibrate does not fit yet",
+    "crane.jib_inertia_kgm2": "not fitted: only identifiable together with the slew motor gain",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class BaseParam:
+    """One fitted base parameter, named by its place in the parameter file."""
+
+    name: str          # e.g. "crane.motor_gain_x", "friction.gamma.viscous_vs"
+    axis: str | None   # the drive it belongs to; None for the cable length
+    low: float
+    high: float
+    scale: float       # typical size: finite-difference steps and scaling
+    start: float
+    floor: float = 0.0  # a standard error below this is determined even for a value near 0
+
+
+def _friction_params(config: CraneConfig, axis: str) -> list[BaseParam]:
+    fr = config.friction(axis)
+    out = []
+    for kind, symmetric, pos, neg, high in (
+            ("coulomb", "coulomb_v", "coulomb_pos_v", "coulomb_neg_v",
+             config.crane.voltage_limit_v),
+            ("viscous", "viscous_vs", "viscous_pos_vs", "viscous_neg_vs", 1.0e3)):
+        directional = not (math.isnan(getattr(fr, pos)) and math.isnan(getattr(fr, neg)))
+        values = ({pos: fr.c_pos if kind == "coulomb" else fr.b_pos,
+                   neg: fr.c_neg if kind == "coulomb" else fr.b_neg} if directional
+                  else {symmetric: getattr(fr, symmetric)})
+        for field, value in values.items():
+            out.append(BaseParam(f"friction.{axis}.{field}", axis, 0.0, max(high, 2 * value),
+                                 max(value, TYPICAL[kind]), value, TYPICAL[kind]))
+    return out
+
+
+def base_params(config: CraneConfig) -> list[BaseParam]:
+    """Every base parameter calibrate can fit, starting at the parameter file's values."""
+    out = []
+    for axis in AXES:
+        gain = getattr(config.crane, f"motor_gain_{axis}")
+        out.append(BaseParam(f"crane.motor_gain_{axis}", axis, gain / 1000.0, gain * 100.0, gain,
+                             gain))
+        out.extend(_friction_params(config, axis))
+    length = config.crane.cable_length_m
+    out.append(BaseParam("crane.cable_length_m", None, 0.3 * length, 3.0 * length,
+                         0.1 * length, length))
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class BaseFree:
+    """The base parameters being fitted, as the `Free` of an objective (names, bounds, scale)."""
+
+    config: CraneConfig
+    params: tuple[BaseParam, ...]
+
+    @property
+    def names(self) -> list[str]:
+        return [p.name for p in self.params]
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.array([p.low for p in self.params])
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.array([p.high for p in self.params])
+
+    @property
+    def scale(self) -> np.ndarray:
+        return np.array([p.scale for p in self.params])
+
+    @property
+    def floor(self) -> np.ndarray:
+        return np.array([p.floor for p in self.params])
+
+    def values(self) -> np.ndarray:
+        return np.array([p.start for p in self.params])
+
+    def config_at(self, theta: np.ndarray) -> CraneConfig:
+        """The parameter file with θ in its places (validated like a file on disk)."""
+        data = self.config.to_dict()
+        for param, value in zip(self.params, theta):
+            section, *path = param.name.split(".")
+            target = data["crane"] if section == "crane" else data["friction"][path[0]]
+            target[path[-1]] = float(value)
+        for axis in AXES:
+            _lift_breakaway(data["friction"][axis])
+        return config_from_dict(data)
+
+    def model(self, theta: np.ndarray) -> CraneModel:
+        """The crane of `config_at(θ)` as it predicts a series loaded with `self.config`."""
+        config = self.config_at(theta)
+        model = CraneModel.from_config(config)
+        delta = config.crane.cable_length_m - self.config.crane.cable_length_m
+        if delta == 0.0:
+            return model
+        return model.with_effects([make_spec(get("cable_length"), None, {"delta_m": delta})])
+
+
+def _lift_breakaway(friction: dict) -> None:
+    """A breakaway level below a fitted Coulomb level is lifted to it: a drive at rest holds at
+    least as hard as it slides (the parameter file refuses anything else)."""
+    for direction in ("pos", "neg"):
+        coulomb = friction.get(f"coulomb_{direction}_v", friction["coulomb_v"])
+        for key in (f"stiction_{direction}_v", "stiction_v"):
+            if key in friction:
+                friction[key] = max(friction[key], coulomb)
+
+
+def _channel_moves(series: Sequence[Series], channel: str) -> bool:
+    c = CHANNELS.index(channel)
+    travel = max(float(np.ptp(s.y[:, c])) for s in series)
+    return travel >= MOTION_COUNTS * encoder_resolutions()[channel]
+
+
+def moving_channels(series: Series) -> np.ndarray:
+    """(4,) bool: the channels of one recording that vary by more than encoder noise (a planar
+    rig's constant-zero γ and θ do not count in the fit)."""
+    return np.array([_channel_moves([series], c) for c in CHANNELS])
+
+
+def measures_cable(series: Series) -> bool:
+    """The recording has its own cable length column (L is then measured, not fitted)."""
+    return bool(np.any(series.L != series.config.crane.cable_length_m))
+
+
+def unobservable(series: Sequence[Series], params: Sequence[BaseParam]) -> dict[str, str]:
+    """Parameter name -> why no recording can determine it, read off the data before fitting."""
+    reasons = {}
+    for axis, c in zip(AXES, (0, 1)):
+        moving = sum(int((np.abs(s.yd[:, c]) > STANDSTILL).sum()) for s in series)
+        if not _channel_moves(series, axis) or moving < MIN_MOVING_SAMPLES:
+            why = (f"the {AXIS_NAMES[axis]} never moved (|{axis} rate| > {STANDSTILL:g} "
+                   f"{RATE_UNITS[axis]} in {moving} samples; needs {MIN_MOVING_SAMPLES})")
+        elif not any(np.any(s.u[:, c] != 0.0) for s in series):
+            why = f"the {axis} drive was never commanded (u_{axis} is zero throughout)"
+        else:
+            continue
+        reasons.update({p.name: why for p in params if p.axis == axis})
+    if not (_channel_moves(series, "phi") or _channel_moves(series, "theta")):
+        reasons["crane.cable_length_m"] = ("the load never swung (φ and θ vary by fewer than "
+                                           f"{MOTION_COUNTS} encoder counts)")
+    elif any(measures_cable(s) for s in series):
+        reasons["crane.cable_length_m"] = "the recordings measure it (their L column)"
+    return reasons
+
+
+def weakly_determined(names: Sequence[str], theta: np.ndarray, stderr: np.ndarray,
+                      floor: np.ndarray, correlation: np.ndarray) -> dict[str, str]:
+    """Parameter name -> why the fit did not determine it: a standard error above half its
+    size (or its floor, for a friction level near zero); named with the estimates it only
+    moves together with."""
+    reasons = {}
+    for i, name in enumerate(names):
+        size = max(abs(theta[i]), floor[i])
+        if np.isfinite(stderr[i]) and stderr[i] <= MAX_RELATIVE_STDERR * size:
+            continue
+        reasons[name] = (f"the recordings determine it only to ±{stderr[i]:.2g} "
+                         f"(value {theta[i]:.3g})")
+        partners = [j for j in range(len(names))
+                    if j != i and abs(correlation[i, j]) > MAX_CORRELATION]
+        if partners:
+            reasons[name] += (f"; only identifiable together with "
+                              f"{', '.join(names[j] for j in partners)} (correlation "
+                              f"{max(abs(correlation[i, j]) for j in partners):.3f})")
+    return reasons
+
+
+def consistent_with_start(theta: np.ndarray, stderr: np.ndarray, start: np.ndarray
+                          ) -> np.ndarray:
+    """(n,) bool: the parameter file's value lies within CONSISTENT standard errors of the fit,
+    so the data cannot tell them apart (keeping the file's value is then justified; a weakly
+    determined value the data does reject is kept as fitted, with its wide error bar)."""
+    with np.errstate(invalid="ignore"):
+        return ~(np.abs(theta - start) > CONSISTENT * stderr)

@@ -1,0 +1,220 @@
+"""`model calibrate`: the base model's own parameters fitted to recordings by prediction error.
+
+Calibration comes before diagnosis: a parameter file's wrong motor gain or friction otherwise
+shows up in `diagnose` as some missing effect. The fit is the workbench's own: an equation-error
+Gauss-Newton start (exact where friction enters linearly), then `least_squares` on the
+normalised multi-step prediction error over the horizon windows of every recording at once
+(joint: one crane, several runs), standard errors s²(JᵀJ)⁻¹ over one piece of evidence per
+window and moving channel. Channels that do not move (a planar rig's γ and θ) are left out of
+the fit. A parameter the data cannot determine is kept at the parameter file's value and
+reported with the reason (`base_params.unobservable`, `weakly_determined`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import numpy as np
+
+from antiswing.errors import IdentificationError
+from antiswing.ident.base_params import (NOT_FITTED, BaseFree, BaseParam, base_params,
+                                         consistent_with_start, measures_cable,
+                                         moving_channels, unobservable, weakly_determined)
+from antiswing.ident.fitting import equation_system, refine, solve_equation_step
+from antiswing.ident.objective import Objective, channel_spread
+from antiswing.ident.predict import (DEFAULT_HORIZON_S, Windows, channel_dict, fit_percent,
+                                     predict_windows, windows)
+from antiswing.ident.series import Series
+from antiswing.ident.workbench import Progress
+from antiswing.sim.crane_model import CraneModel
+from antiswing.sim.params import CraneConfig
+
+# At most this many windows per recording, evenly spread: a minute of excitation at 1 s, and
+# the cost then stops growing with a recording's length.
+MAX_WINDOWS = 60
+EQUATION_STEPS = 3      # Gauss-Newton on the equation error: motor gain × friction is bilinear
+MAX_EVALUATIONS = 20    # least_squares evaluations (each one batched Jacobian)
+
+
+class _Recording(Objective):
+    """One recording's prediction error with the base parameters of `free` as θ; channels
+    that never move get no weight (their fit percent is undefined)."""
+
+    def __init__(self, series: Series, free: BaseFree, horizon_s: float):
+        wins = _spread_out(windows(series, horizon_s))
+        spread = np.where(moving_channels(series), channel_spread(series, wins), np.inf)
+        super().__init__(series, CraneModel.from_config(series.config), free, wins, spread)
+        self.evidence = len(wins.starts) * int(moving_channels(series).sum())
+
+    def model(self, theta: np.ndarray) -> CraneModel:
+        return self.free.model(theta)
+
+
+class _Joint:
+    """Several recordings' objectives as one, for `fitting.refine` (residuals side by side)."""
+
+    def __init__(self, parts: Sequence[_Recording]):
+        self.parts, self.free = list(parts), parts[0].free
+        self.evidence = sum(part.evidence for part in parts)
+
+    def residuals(self, thetas: np.ndarray) -> np.ndarray:
+        return np.concatenate([part.residuals(thetas).reshape(len(thetas), -1)
+                               for part in self.parts], axis=1)
+
+    def cost(self, thetas: np.ndarray) -> np.ndarray:
+        """(B,) summed weighted squared error (Σ over recordings of Σ_c NRMSE_c²)."""
+        return sum(part.window_sse(thetas).sum(axis=1) for part in self.parts)
+
+
+def _spread_out(wins: Windows) -> Windows:
+    if len(wins.starts) <= MAX_WINDOWS:
+        return wins
+    pick = np.unique(np.linspace(0, len(wins.starts) - 1, MAX_WINDOWS).round().astype(int))
+    return Windows(wins.starts[pick], wins.length)
+
+
+def _equation_start(joint: _Joint, theta: np.ndarray) -> np.ndarray:
+    """Gauss-Newton steps on the acceleration error of all recordings stacked."""
+    for _ in range(EQUATION_STEPS):
+        systems = [equation_system(part.series, part, theta) for part in joint.parts]
+        theta = solve_equation_step(joint.free, theta, np.vstack([J for J, _ in systems]),
+                                    np.concatenate([r for _, r in systems]))
+    return theta
+
+
+def _uncertainty(joint: _Joint, J: np.ndarray, cost: float) -> tuple[np.ndarray, np.ndarray]:
+    """Standard errors and the correlation matrix of the estimates, s²(JᵀJ)⁻¹."""
+    n = J.shape[1]
+    s2 = cost / max(joint.evidence - n, 1)
+    C = np.linalg.pinv(J.T @ J)
+    diag = np.clip(np.diag(C), 0.0, None)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        correlation = np.nan_to_num(C / np.sqrt(np.outer(diag, diag)))
+    # a direction JᵀJ cannot see (zero diagonal) has no standard error: infinity, not zero
+    stderr = np.where(diag > 0, np.sqrt(diag * s2), np.inf)
+    return stderr, correlation
+
+
+@dataclasses.dataclass
+class _Fit:
+    free: BaseFree
+    theta: np.ndarray
+    stderr: np.ndarray
+    weak: dict       # name -> reason, for every weakly determined estimate
+    kept: dict       # name -> reason, for those of them the data does not tell from the file's
+
+
+def _fit(series: Sequence[Series], params: Sequence[BaseParam], horizon_s: float,
+         progress: Progress) -> _Fit:
+    free = BaseFree(series[0].config, tuple(params))
+    joint = _Joint([_Recording(s, free, horizon_s) for s in series])
+    if progress:
+        progress(f"calibrating {', '.join(free.names)} on {len(series)} recording(s)")
+    start = free.values()
+    linear = _equation_start(joint, start)
+    costs = joint.cost(np.stack([start, linear]))
+    theta, J = refine(joint, [start, linear][int(np.argmin(costs))], MAX_EVALUATIONS)
+    cost = float(joint.cost(theta[None])[0])
+    if progress:
+        progress(f"prediction error {costs[0]:.4g} -> {cost:.4g} (equation-error start "
+                 f"{costs[1]:.4g})")
+    stderr, correlation = _uncertainty(joint, J, cost)
+    weak = weakly_determined(free.names, theta, stderr, free.floor, correlation)
+    same = consistent_with_start(theta, stderr, start)
+    kept = {name: reason + "; the parameter file's value is within the error bar"
+            for i, (name, reason) in enumerate(weak.items()) if same[free.names.index(name)]}
+    return _Fit(free, theta, stderr, weak, kept)
+
+
+def fit_base(series: Sequence[Series], horizon_s: float = DEFAULT_HORIZON_S,
+             progress: Progress = None) -> tuple[_Fit, dict[str, str]]:
+    """The fitted base parameters and, by name, why the others are kept at the file's values:
+    what the data does not show is never fitted; what a fit leaves undetermined, and the data
+    cannot tell from the file's value, is refitted without."""
+    every = base_params(series[0].config)
+    kept = unobservable(series, every)
+    free = [p for p in every if p.name not in kept]
+    if not free:
+        raise IdentificationError("nothing to calibrate: " + "; ".join(sorted(set(kept.values()))))
+    result = _fit(series, free, horizon_s, progress)
+    if result.kept:
+        kept.update(result.kept)
+        free = [p for p in free if p.name not in kept]
+        if progress:
+            progress(f"refitting without {', '.join(result.kept)} (not determined)")
+        if not free:
+            return dataclasses.replace(result, theta=result.free.values()), kept
+        result = _fit(series, free, horizon_s, progress)
+        # still undetermined after that: keep the file's value (no third round)
+        kept.update(result.kept)
+        result.theta = np.array([p.start if p.name in result.kept else v
+                                 for p, v in zip(result.free.params, result.theta)])
+    return result, kept
+
+
+def with_config(series: Series, config: CraneConfig) -> Series:
+    """The recording as it loads with another parameter file (its nominal cable length)."""
+    length = series.L if measures_cable(series) else np.full_like(series.L,
+                                                                   config.crane.cable_length_m)
+    return dataclasses.replace(series, config=config, L=length)
+
+
+def fit_percents(series: Sequence[Series], config: CraneConfig, horizon_s: float
+                 ) -> tuple[dict, list[dict]]:
+    """Fit percent of `model compare` with `config`, pooled over the recordings and each."""
+    measured, predicted, each = [], [], []
+    for s in series:
+        s = with_config(s, config)
+        wins = windows(s, horizon_s)
+        pred = predict_windows(s, [CraneModel.from_config(config)], wins, strict=False)[0]
+        measured.append(s.y[wins.samples()].reshape(-1, 4))
+        predicted.append(pred.reshape(-1, 4))
+        with np.errstate(invalid="ignore"):
+            each.append(channel_dict(fit_percent(measured[-1], predicted[-1])))
+    with np.errstate(invalid="ignore"):
+        pooled = fit_percent(np.vstack(measured), np.vstack(predicted))
+    return channel_dict(pooled), each
+
+
+def _params_document(config: CraneConfig, result: _Fit, kept: dict) -> dict:
+    fitted = dict(zip(result.free.names, zip(result.theta, result.stderr)))
+    out = {}
+    for param in base_params(config):
+        if param.name in fitted and param.name not in kept:
+            value, stderr = fitted[param.name]
+            out[param.name] = {"value": float(value), "stderr": float(stderr),
+                               "identified": True, "start": param.start}
+            if param.name in result.weak:  # rejects the file's value, yet with a wide bar
+                out[param.name]["reason"] = "poorly determined: " + result.weak[param.name]
+        else:
+            out[param.name] = {"value": param.start, "stderr": None, "identified": False,
+                               "reason": kept[param.name]}
+    for name, reason in NOT_FITTED.items():
+        out[name] = {"value": getattr(config.crane, name.split(".")[1]), "stderr": None,
+                     "identified": False, "reason": reason}
+    return out
+
+
+def calibrate(series: Sequence[Series], horizon_s: float = DEFAULT_HORIZON_S,
+              progress: Progress = None) -> tuple[CraneConfig, dict]:
+    """The calibrated parameter file and calibrate's document (without "out"). Every series
+    must be loaded with the same parameter file (one crane)."""
+    config = series[0].config
+    result, kept = fit_base(series, horizon_s, progress)
+    identified = [i for i, name in enumerate(result.free.names) if name not in kept]
+    theta = result.free.values()
+    theta[identified] = result.theta[identified]
+    calibrated = result.free.config_at(theta)
+    before, before_each = fit_percents(series, config, horizon_s)
+    after, after_each = fit_percents(series, calibrated, horizon_s)
+    params = _params_document(config, result, kept)
+    return calibrated, {
+        "params": params,
+        "fit_percent_before": before,
+        "fit_percent_after": after,
+        "recordings": [{"fit_percent_before": b, "fit_percent_after": a}
+                       for b, a in zip(before_each, after_each)],
+        "not_identified": [name for name, entry in params.items() if not entry["identified"]],
+        "horizon_s": horizon_s,
+    }
