@@ -57,7 +57,8 @@ def summary(doc: dict) -> str:
     for name, entry in doc["params"].items():
         if entry["identified"]:
             lines.append(f"  {name:28s} {entry['value']:.5g} ± {entry['stderr']:.2g}"
-                         f"   (was {entry['start']:.5g})")
+                         f"   (was {entry['start']:.5g})"
+                         + (f": {entry['reason']}" if "reason" in entry else ""))
     lines.append("kept from the parameter file:")
     for name in doc["not_identified"]:
         lines.append(f"  {name:28s} {doc['params'][name]['value']:.5g}: "

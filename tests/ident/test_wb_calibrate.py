@@ -116,6 +116,9 @@ def test_real_crane_calibrated_on_one_run_predicts_another(capsys, tmp_path):
     assert all(not doc["params"][name]["identified"] for name in SLEW)
     assert doc["fit_percent_after"]["gamma"] is None and doc["fit_percent_after"]["theta"] is None
     assert doc["params"]["friction.x.coulomb_v"]["identified"]
+    # an independent fact: the swing frequency of the step runs, 0.73-0.74 Hz, means an
+    # effective pendulum of g/(2πf)² = 0.45-0.47 m (the camera's cable reading says 0.498 m)
+    assert doc["params"]["crane.cable_length_m"]["value"] == pytest.approx(0.46, abs=0.025)
     before = run_json(capsys, "model", "compare", HELD_OUT, "--config", UNCALIBRATED)
     after = run_json(capsys, "model", "compare", HELD_OUT, "--config", out)
     # held out: the documented masses and guessed drive predict worse than the mean (-166 %),
