@@ -11,7 +11,7 @@ Run: .venv/bin/python bench/bench_calibrate.py
 
 from __future__ import annotations
 
-import time
+from bench_workbench import best_of  # bench/ is the script's directory
 
 from antiswing.ident import calibrate, synth, workbench
 from antiswing.sim.params import config_from_dict, default_config
@@ -23,15 +23,6 @@ OFF = {("crane", "motor_gain_x"): 1.3, ("crane", "motor_gain_gamma"): 0.7,
        ("x", "coulomb_v"): 1.5, ("x", "viscous_vs"): 0.5,
        ("gamma", "coulomb_v"): 0.5, ("gamma", "viscous_vs"): 1.5,
        ("crane", "cable_length_m"): 1.1}
-
-
-def best_of(repeats: int, work) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        work()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def wrong_config(config):

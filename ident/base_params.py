@@ -190,6 +190,21 @@ def unobservable(series: Sequence[Series], params: Sequence[BaseParam]) -> dict[
     return reasons
 
 
+def one_way_notes(series: Sequence[Series], reasons: dict[str, str]) -> list[str]:
+    """What the fit of a drive that moved in one direction only means for the other one."""
+    notes = []
+    for axis, c in zip(AXES, (0, 1)):
+        if f"crane.motor_gain_{axis}" in reasons:
+            continue  # the drive did not move at all: said there
+        ways = [sum(int((sign * s.yd[:, c] > STANDSTILL).sum()) for s in series)
+                for sign in (1.0, -1.0)]
+        if min(ways) < MIN_MOVING_SAMPLES:
+            toward = "+" if ways[0] > ways[1] else "−"
+            notes.append(f"the {AXIS_NAMES[axis]} moved only toward {toward}{axis}: its "
+                         f"friction is fitted for that direction and written for both")
+    return notes
+
+
 def weakly_determined(names: Sequence[str], theta: np.ndarray, stderr: np.ndarray,
                       floor: np.ndarray, correlation: np.ndarray) -> dict[str, str]:
     """Parameter name -> why the fit did not determine it: a standard error above half its

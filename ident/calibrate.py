@@ -20,7 +20,8 @@ import numpy as np
 from antiswing.errors import IdentificationError
 from antiswing.ident.base_params import (NOT_FITTED, BaseFree, BaseParam, base_params,
                                          consistent_with_start, measures_cable,
-                                         moving_channels, unobservable, weakly_determined)
+                                         moving_channels, one_way_notes, unobservable,
+                                         weakly_determined)
 from antiswing.ident.fitting import equation_system, refine, solve_equation_step
 from antiswing.ident.objective import Objective, channel_spread
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, Windows, channel_dict, fit_percent,
@@ -123,7 +124,7 @@ def _fit(series: Sequence[Series], params: Sequence[BaseParam], horizon_s: float
     weak = weakly_determined(free.names, theta, stderr, free.floor, correlation)
     same = consistent_with_start(theta, stderr, start)
     kept = {name: reason + "; the parameter file's value is within the error bar"
-            for i, (name, reason) in enumerate(weak.items()) if same[free.names.index(name)]}
+            for name, reason in weak.items() if same[free.names.index(name)]}
     return _Fit(free, theta, stderr, weak, kept)
 
 
@@ -216,5 +217,6 @@ def calibrate(series: Sequence[Series], horizon_s: float = DEFAULT_HORIZON_S,
         "recordings": [{"fit_percent_before": b, "fit_percent_after": a}
                        for b, a in zip(before_each, after_each)],
         "not_identified": [name for name, entry in params.items() if not entry["identified"]],
+        "notes": one_way_notes(series, kept),
         "horizon_s": horizon_s,
     }

@@ -63,6 +63,7 @@ def summary(doc: dict) -> str:
     for name in doc["not_identified"]:
         lines.append(f"  {name:28s} {doc['params'][name]['value']:.5g}: "
                      f"{doc['params'][name]['reason']}")
+    lines.extend(f"note: {note}" for note in doc["notes"])
     lines.append(f"fit percent before  {_fits(doc['fit_percent_before'])}")
     lines.append(f"fit percent after   {_fits(doc['fit_percent_after'])}")
     return "\n".join(lines)

@@ -8,7 +8,8 @@ import pytest
 
 from antiswing.cli import main
 from antiswing.ident import calibrate, synth
-from antiswing.ident.series import load
+from antiswing.ident.base_params import BaseFree, base_params
+from antiswing.ident.series import from_columns, load
 from antiswing.sim.params import config_from_dict, load_config, save_config
 from antiswing.sim.recording import write_recording
 
@@ -79,6 +80,7 @@ def test_calibrate_recovers_a_wrong_parameter_file(capsys, tmp_path, config, lab
         assert abs(entry["value"] - _truth(config, name)) < 4 * entry["stderr"] + 1e-4, name
     assert set(doc["not_identified"]) == {"crane.trolley_mass_kg", "crane.load_mass_kg",
                                           "crane.jib_inertia_kgm2"}
+    assert doc["notes"] == []   # both drives moved both ways
     calibrated = load_config(out)   # a valid parameter file
     assert calibrated.crane.trolley_mass_kg == config.crane.trolley_mass_kg
     before = run_json(capsys, "model", "compare", lab60, "--config", wrong)["fit_percent"]
@@ -93,7 +95,7 @@ def test_calibrate_recovers_a_wrong_parameter_file(capsys, tmp_path, config, lab
 def test_a_slew_axis_that_never_moved_is_kept_and_said(config):
     # the jib is held by its PD at γ = 0 and never breaks away (no friction feed-forward)
     columns = synth.generate(config, seconds=20.0, seed=2, scale_gamma=0.0, compensate=False)
-    series = synth.from_columns(columns, config)
+    series = from_columns(columns, config)
     wrong = config.replace_crane(motor_gain_gamma=0.9, motor_gain_x=1.3)
     _, doc = calibrate.calibrate([calibrate.with_config(series, wrong)], 1.0)
     for name in SLEW:
@@ -138,6 +140,23 @@ def test_two_real_runs_calibrate_jointly(tmp_path):
     before, _ = calibrate.fit_percents([held_out], config, 1.0)
     after, _ = calibrate.fit_percents([held_out], calibrated, 1.0)
     assert after["x"] > 90.0 > before["x"]
+
+
+def test_theta_maps_to_a_valid_file_lifting_a_breakaway_below_coulomb(config, tmp_path):
+    data = config.to_dict()
+    data["friction"]["x"].update(stiction_v=1.0)        # breakaway 1.0 V over Coulomb 0.9 V
+    free = BaseFree(config_from_dict(data), tuple(base_params(config_from_dict(data))))
+    theta = free.values()
+    theta[free.names.index("friction.x.coulomb_v")] = 1.4   # a fit slides harder than that
+    theta[free.names.index("crane.cable_length_m")] = 1.0
+    fitted = free.config_at(theta)
+    assert fitted.friction_x.coulomb_v == 1.4 and fitted.friction_x.s_pos == 1.4
+    assert fitted.crane.cable_length_m == 1.0
+    save_config(fitted, tmp_path / "p.json")
+    assert load_config(tmp_path / "p.json") == fitted
+    # the cable length acts on predictions of series loaded with the file's nominal length
+    assert [s.label for s in free.model(theta).effects] == ["cable_length"]
+    assert free.model(theta).effects[0].values["delta_m"] == pytest.approx(0.1)
 
 
 def test_calibrate_refuses_bad_arguments(capsys, tmp_path):
