@@ -17,6 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.errors import IdentificationError
+from antiswing.ident.friction_ls import DEFAULT_ZERO_BAND, regression
 from antiswing.ident.predict import STANDSTILL
 from antiswing.ident.series import CHANNELS, Series
 from antiswing.sim.crane_model import CraneModel
@@ -35,6 +37,9 @@ MOTION_COUNTS = 20       # encoder counts: a channel varying less is not moving 
 TYPICAL = {"coulomb": 0.3, "viscous": 0.3}
 MAX_RELATIVE_STDERR = 0.5   # a standard error above half the value: not determined
 MAX_CORRELATION = 0.995     # two estimates moving together this closely: only their combination
+# friction differing by direction: by this many standard errors and at least this much
+ASYMMETRY_SIGMAS = 5.0
+ASYMMETRY_MIN = {"coulomb": 0.05, "viscous": 0.2}   # V, V s/unit
 CONSISTENT = 2.0            # standard errors: a file's value this close to the fit is not rejected
 NOT_FITTED = {
     "crane.trolley_mass_kg": "not fitted: in the trolley's equation only the motor gain (the "
@@ -202,6 +207,37 @@ def one_way_notes(series: Sequence[Series], reasons: dict[str, str]) -> list[str
             toward = "+" if ways[0] > ways[1] else "−"
             notes.append(f"the {AXIS_NAMES[axis]} moved only toward {toward}{axis}: its "
                          f"friction is fitted for that direction and written for both")
+    return notes
+
+
+def direction_notes(series: Sequence[Series], fitted: CraneConfig) -> list[str]:
+    """Drives whose friction the data shows to differ by direction, by the paper's friction LS
+    (eqs. 23-25) on every recording with the fitted gains: per direction Coulomb and viscous
+    levels, told apart when they differ by more than ASYMMETRY_SIGMAS standard errors and more
+    than a lab's resolution (ASYMMETRY_MIN). calibrate fits per-direction levels only where the
+    parameter file has the fields: the note says to add them."""
+    notes = []
+    for axis in AXES:
+        if not math.isnan(fitted.friction(axis).coulomb_pos_v):
+            continue  # fitted per direction already
+        try:
+            rows = [regression(s, axis, DEFAULT_ZERO_BAND[axis]) for s in series]
+        except IdentificationError:
+            continue  # not enough motion each way (one_way_notes says so)
+        y, Phi = np.concatenate([r[0] for r in rows]), np.vstack([r[1] for r in rows])
+        theta, *_ = np.linalg.lstsq(Phi, y, rcond=None)
+        residual = y - Phi @ theta
+        cov = np.linalg.pinv(Phi.T @ Phi) * (residual @ residual) / max(len(y) - 4, 1)
+        b_pos, b_neg, c_pos, c_neg = theta
+        differs = [abs(a - b) > max(ASYMMETRY_SIGMAS * np.sqrt(cov[i, i] + cov[j, j]), least)
+                   for (a, b, i, j, least) in ((c_pos, c_neg, 2, 3, ASYMMETRY_MIN["coulomb"]),
+                                               (b_pos, b_neg, 0, 1, ASYMMETRY_MIN["viscous"]))]
+        if any(differs):
+            notes.append(f"the {AXIS_NAMES[axis]}'s friction differs by direction (friction LS: "
+                         f"Coulomb {c_pos:.3g} V toward +{axis}, {c_neg:.3g} V toward −{axis}; "
+                         f"viscous {b_pos:.3g} / {b_neg:.3g} V s/{RATE_UNITS[axis][:-2]}): "
+                         f"add friction.{axis}.coulomb_pos_v, coulomb_neg_v, viscous_pos_vs, "
+                         f"viscous_neg_vs to the parameter file and calibrate again to fit them")
     return notes
 
 

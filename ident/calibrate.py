@@ -19,7 +19,8 @@ import numpy as np
 
 from antiswing.errors import IdentificationError
 from antiswing.ident.base_params import (NOT_FITTED, BaseFree, BaseParam, base_params,
-                                         consistent_with_start, measures_cable,
+                                         consistent_with_start, direction_notes,
+                                         measures_cable,
                                          moving_channels, one_way_notes, unobservable,
                                          weakly_determined)
 from antiswing.ident.fitting import equation_system, refine, solve_equation_step
@@ -217,6 +218,7 @@ def calibrate(series: Sequence[Series], horizon_s: float = DEFAULT_HORIZON_S,
         "recordings": [{"fit_percent_before": b, "fit_percent_after": a}
                        for b, a in zip(before_each, after_each)],
         "not_identified": [name for name, entry in params.items() if not entry["identified"]],
-        "notes": one_way_notes(series, kept),
+        "notes": one_way_notes(series, kept) + direction_notes(
+            [with_config(s, calibrated) for s in series], calibrated),
         "horizon_s": horizon_s,
     }

@@ -10,7 +10,7 @@ from antiswing.cli import main
 from antiswing.ident import calibrate, synth
 from antiswing.ident.base_params import BaseFree, base_params
 from antiswing.ident.series import from_columns, load
-from antiswing.sim.params import config_from_dict, load_config, save_config
+from antiswing.sim.params import config_from_dict, load_config, paper_config, save_config
 from antiswing.sim.recording import write_recording
 
 REAL = Path(__file__).resolve().parents[1] / "data" / "real-itb"
@@ -140,6 +140,31 @@ def test_two_real_runs_calibrate_jointly(tmp_path):
     before, _ = calibrate.fit_percents([held_out], config, 1.0)
     after, _ = calibrate.fit_percents([held_out], calibrated, 1.0)
     assert after["x"] > 90.0 > before["x"]
+
+
+@pytest.mark.slow
+def test_friction_that_differs_by_direction_is_noted_then_fitted_per_direction(config):
+    """The paper's crane: x Coulomb 0.9 / 1.2 V, viscous 1.5 / 6.0 V s/m; γ 0.7 / 0.6 V,
+    1.5 / 0.05 V s/rad. Handed the symmetric file, calibrate says so; with the per-direction
+    fields in the file it fits them (standard errors 0.002-0.006 V, 0.01-0.02 V s/unit: the
+    tolerances are 3.5-10 of them)."""
+    truth = paper_config()
+    series = synth.generate_series(truth, seconds=30.0, seed=4)
+    _, doc = calibrate.calibrate([calibrate.with_config(series, config)], 1.0)
+    assert [note.split("'s friction differs by direction")[0] for note in doc["notes"]] == \
+        ["the trolley", "the slew axis"]
+    data = config.to_dict()
+    for axis in ("x", "gamma"):
+        fr = data["friction"][axis]
+        fr.update(coulomb_pos_v=fr["coulomb_v"], coulomb_neg_v=fr["coulomb_v"],
+                  viscous_pos_vs=fr["viscous_vs"], viscous_neg_vs=fr["viscous_vs"])
+    fitted, doc = calibrate.calibrate([calibrate.with_config(series, config_from_dict(data))],
+                                      1.0)
+    assert doc["notes"] == []
+    for axis in ("x", "gamma"):
+        want, got = truth.friction(axis), fitted.friction(axis)
+        assert (got.c_pos, got.c_neg) == pytest.approx((want.c_pos, want.c_neg), abs=0.02)
+        assert (got.b_pos, got.b_neg) == pytest.approx((want.b_pos, want.b_neg), abs=0.1)
 
 
 def test_theta_maps_to_a_valid_file_lifting_a_breakaway_below_coulomb(config, tmp_path):
