@@ -25,6 +25,11 @@ def run(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
     horizon = DEFAULT_HORIZON_S if args.horizon is None else args.horizon
     if not (math.isfinite(horizon) and horizon > 0):
         raise UsageError(f"--horizon must be a positive number of seconds, got {horizon}")
+    try:  # before a fit of several seconds, not after it
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {args.out}: cannot create its folder "
+                         f"({exc.strerror or exc})") from exc
     config = load_config(args.config) if args.config else None
     first = load(paths[0], config)
     # one crane: every recording is read with the same parameter file
@@ -34,7 +39,6 @@ def run(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
             raise UsageError(f"--horizon {horizon:g} s leaves fewer than two windows in "
                              f"{path} ({s.duration:.1f} s)")
     calibrated, document = calibrate.calibrate(series, horizon, progress)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     save_config(calibrated, args.out)
     document["out"] = str(args.out)
     for path, entry in zip(paths, document["recordings"]):

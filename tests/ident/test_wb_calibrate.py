@@ -193,3 +193,8 @@ def test_calibrate_refuses_bad_arguments(capsys, tmp_path):
                  str(tmp_path / "x.json"), "--horizon", "15"]) == 2
     assert "fewer than two windows" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["model", "calibrate", str(TRAIN), "--config", str(UNCALIBRATED), "--out",
+                 str(blocker / "crane.json")]) == 2
+    assert "cannot create its folder" in capsys.readouterr().err
