@@ -348,7 +348,8 @@ def make_controller(name: str, config, **params):
     parameter is checked against its range, and the law's sampled closed loop on this crane
     must be stable and damped (controller_spec.py): else an InputError naming the parameter, or
     the parameters and the damping they would give. Each call builds a fresh object (one per
-    axis law, so the two delay lines never share history); `.damping` is what the check found."""
+    axis law, so the two delay lines never share history); `.damping` is what the check found,
+    `.gains` every parameter it runs with, designed ones included."""
     p = spec.check_params(name, params)
     scaling = Scaling.from_config(config)
     comp_x = comp_g = None
@@ -359,11 +360,22 @@ def make_controller(name: str, config, **params):
                                                p["comp_slope"])
     label = name + ("+fc" if p["friction_compensation"] else "")
     if name == "none":
-        return OpenLoop(label, scaling, p["rate_filter_s"], comp_x, comp_g)
+        controller = OpenLoop(label, scaling, p["rate_filter_s"], comp_x, comp_g)
+        controller.gains = _gains(p)
+        return controller
     law_x, law_gamma = _swing_law(name, p, scaling), _swing_law(name, p, scaling)
     damping = spec.check_closed_loop(name, p, scaling.period, scaling.length,
                                      getattr(law_x, "law", None), given=params)
     controller = CraneController(label, scaling, law_x, law_gamma, p["kp"], p["kd"],
                                  p["rate_filter_s"], comp_x, comp_g, p["x_floor_m"])
     controller.damping = damping
+    controller.gains = _gains(p)
     return controller
+
+
+def _gains(p: dict) -> dict:
+    """The parameters the controller actually runs with: the caller's, the defaults, and what
+    the design filled in (k_del, tau_del, kp_swing, ...), so a recording says what moved the
+    crane. The fuzzy rule table is left out (it is the generated one unless a caller gave it)."""
+    return {key: value for key, value in p.items()
+            if key != "rules" and isinstance(value, (bool, int, float))}

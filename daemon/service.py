@@ -343,7 +343,7 @@ class CraneService:
 
     def _start_run(self, motion, req: dict, sample: Sample) -> dict:
         meta = {"kind": motion.kind, "request": req, "driver": self.driver.name,
-                "controller": {"name": self.controller_name, "params": self.controller_params},
+                "controller": self.describe_controller(with_available=False),
                 "software_version": __version__, "start_t": sample.t,
                 "start": {"x": sample.x, "gamma": sample.gamma}}
         run = self.runs.start(motion, req.get("record"), self.config, meta)
@@ -411,7 +411,7 @@ class CraneService:
         if self.runs.active is not None:
             raise ConflictError("a run is being recorded already")
         meta = {"kind": "manual", "driver": self.driver.name, "notes": notes or "",
-                "controller": {"name": self.controller_name, "params": self.controller_params},
+                "controller": self.describe_controller(with_available=False),
                 "software_version": __version__}
         return {"recording": self.recorder.start(name, self.config, meta)}
 
@@ -421,9 +421,14 @@ class CraneService:
                                 "it stops when the run ends")
         return {"recording": self.recorder.stop()}
 
-    def describe_controller(self) -> dict:
-        return {"name": self.controller_name, "params": self.controller_params,
-                "available": list(DAEMON_CONTROLLERS)}
+    def describe_controller(self, with_available: bool = True) -> dict:
+        """The controller in charge: `params` as the operator asked, `gains` all it runs with
+        (defaults and designed gains included; the same go into every run's sidecar)."""
+        out = {"name": self.controller_name, "params": self.controller_params,
+               "gains": dict(getattr(self.controller, "gains", {}))}
+        if with_available:
+            out["available"] = list(DAEMON_CONTROLLERS)
+        return out
 
     def status(self) -> dict:
         """Everything a client may want to show; non-finite numbers become null (JSON)."""

@@ -53,7 +53,9 @@ def test_maneuver_from_rest_completes_is_recorded_and_streamed(tmp_path):
     assert rec["x_ref"][-1] == pytest.approx(0.7)
     # friction compensation removes most of the PD's friction band Fc/Kp (33 mm)
     assert abs(rec["x"][-1] - 0.7) < 0.2 * COULOMB_X / KP_SI
-    assert rec.meta["controller"] == {"name": "pd", "params": {"friction_compensation": True}}
+    assert rec.meta["controller"]["name"] == "pd"
+    assert rec.meta["controller"]["params"] == {"friction_compensation": True}
+    assert rec.meta["controller"]["gains"]["friction_compensation"] is True
     assert rec.config.crane.cable_length_m == 0.9
     assert rec.meta["kind"] == "translate"
     seqs = [f["seq"] for f in got]
@@ -366,3 +368,31 @@ def test_identification_runs_under_pd_and_restores_the_chosen_controller(tmp_pat
     during, after, name = run(scenario())
     assert (during, after) == ("pd", "swing_pd")
     assert read_recording(tmp_path / f"{name}.csv").meta["controller"]["name"] == "pd"
+
+
+def test_a_recording_says_which_designed_gains_moved_the_crane(tmp_path):
+    """The default delay law designs k_del, tau_del itself: the sidecar carries what ran, the
+    same as GET /api/controller reported during the run, and what the damping design gives."""
+    from antiswing.daemon.damping import design_delay
+
+    service = make_service(tmp_path)
+
+    async def scenario():
+        async with api(service) as client:
+            await enable(client)
+            chosen = await client.put("/api/controller", headers=AUTH, json={"name": "delay"})
+            assert chosen.status_code == 200, chosen.text
+            response = await client.post("/api/maneuver", headers=AUTH,
+                                         json={"kind": "translate", "x_m": 0.3})
+            assert response.status_code == 200, response.text
+            during = (await client.get("/api/controller")).json()
+            await until(lambda: service.runs.active is None, service)
+            return response.json()["recording"], during
+
+    name, during = run(scenario())
+    sidecar = read_recording(tmp_path / f"{name}.csv").meta["controller"]
+    assert sidecar["params"] == {} and during["params"] == {}
+    k_del, tau_del, _ = design_delay("delay", 100.0, 20.0)
+    assert sidecar["gains"]["k_del"] == during["gains"]["k_del"] == pytest.approx(k_del)
+    assert sidecar["gains"]["tau_del"] == during["gains"]["tau_del"] == pytest.approx(tau_del)
+    assert sidecar["gains"]["kp"] == 100.0 and sidecar["gains"]["kd"] == 20.0
