@@ -1,7 +1,7 @@
 """The `antiswing` command line: one module per subcommand under antiswing/commands/.
 
 Exit status 0 on success, 2 on a usage error, 1 on a runtime error with one clear line on
-stderr (a traceback only with --debug), as CONTRACTS §3 fixes.
+stderr (a traceback only with --debug), as docs/formats.md §3 fixes.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (UsageError, InputError) as exc:  # a bad argument, as CONTRACTS §3 counts it
+    except (UsageError, InputError) as exc:  # a bad argument, as docs/formats.md §3 counts it
         if args.debug:
             raise
         print(f"antiswing {args.command}: {exc}", file=sys.stderr)

@@ -1,6 +1,6 @@
 """The operator console: a Viser page showing the crane live and driving it through the daemon.
 
-It is a client of the daemon's public API (CONTRACTS §5) and nothing else. One loop poses the
+It is a client of the daemon's public API (docs/formats.md §5) and nothing else. One loop poses the
 3D crane from telemetry at about 30 Hz, redraws the live plots a few times a second, polls the
 status twice a second and keeps the operator lease alive while somebody has the page open; a
 lease nobody is watching is left to lapse.
@@ -43,7 +43,7 @@ class _Every:
 
 
 def _crane_and_limits(client: DaemonClient) -> tuple[dict, dict]:
-    """The daemon's crane parameters and limits (the CONTRACTS example when it does not answer
+    """The daemon's crane parameters and limits (the default crane of docs/formats.md when it does not answer
     yet: the drawing only needs plausible sizes)."""
     try:
         status = client.status()

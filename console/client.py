@@ -1,4 +1,4 @@
-"""A small client of the daemon's public API (CONTRACTS §5): REST calls and the telemetry stream.
+"""A small client of the daemon's public API (docs/formats.md §5): REST calls and the telemetry stream.
 
 Refusals come back as antiswing errors carrying the daemon's own words (which name the field),
 mapped by status code the way the daemon maps them; a daemon that does not answer is a

@@ -46,7 +46,7 @@ def arrival_time(t: np.ndarray, *references: np.ndarray) -> float:
 
 
 def swing_summary(recording: Recording) -> dict[str, float]:
-    """Peak swing over the run and residual swing after arrival (CONTRACTS §3 names), in deg."""
+    """Peak swing over the run and residual swing after arrival (docs/formats.md §3 names), in deg."""
     t, phi, theta = recording.t, recording["phi"], recording["theta"]
     refs = [recording[name] for name in ("x_ref", "gamma_ref") if name in recording]
     refs = [np.nan_to_num(ref, nan=0.0) for ref in refs]

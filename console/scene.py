@@ -3,7 +3,7 @@
 World frame: z up, the tower's axis at the origin, γ = 0 along +x, γ counter-clockwise seen
 from above. The jib frame turns with γ about z at the jib's height; in it the trolley sits at
 (x, 0, 0) and the load at (x − L sinφ cosθ, L sinθ, −L cosφ cosθ), the swing convention of
-CONTRACTS §2 (φ > 0: the load trails toward −x; θ > 0: displaced toward +γ).
+docs/formats.md §2 (φ > 0: the load trails toward −x; θ > 0: displaced toward +γ).
 """
 
 from __future__ import annotations

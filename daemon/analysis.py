@@ -295,6 +295,6 @@ async def friction(path: Path, axis: str, zero_band: float | None, gone: Gone = 
 
 
 async def effects() -> dict:
-    """The effect vocabulary (CONTRACTS §4) with parameters, units and bounds; cheap, so in a
+    """The effect vocabulary (docs/formats.md §4) with parameters, units and bounds; cheap, so in a
     thread of the daemon rather than the worker."""
     return await asyncio.to_thread(_effects)

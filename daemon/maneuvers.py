@@ -68,7 +68,7 @@ class ManeuverResult:
     period: float
 
     def metrics(self) -> dict:
-        """residual_swing_deg, settling_time_s, final_error (CONTRACTS §3 `maneuvers` entry)."""
+        """residual_swing_deg, settling_time_s, final_error (docs/formats.md §3 `maneuvers` entry)."""
         t, s = self.columns["t"], self.true_states
         x_target = self.spec.x_start + self.spec.x_distance
         gamma_target = self.spec.gamma_distance

@@ -26,7 +26,7 @@ from antiswing.sim.recording import (RecordingWriter, read_recording, read_sidec
 
 log = logging.getLogger("antiswing.daemon.recorder")
 
-# Columns beyond CONTRACTS §2's required ones, in the order the tick fills them.
+# Columns beyond docs/formats.md §2's required ones, in the order the tick fills them.
 EXTRA_COLUMNS = ("L", "x_ref", "gamma_ref", "x_ref_dot", "gamma_ref_dot", "flags", "seq")
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,120}")
 _STOP = object()

@@ -1,7 +1,7 @@
 """Draws docs/figures/swing.png, the README's picture of a simulated swing.
 
 Shows: the trolley pushed out along the jib while the jib slews, through the full nonlinear
-plant with the CONTRACTS §1 crane; left, the load and trolley paths seen from above; right, the
+plant with the default crane; left, the load and trolley paths seen from above; right, the
 in-plane swing φ and out-of-plane swing θ against time. Run: .venv/bin/python docs/make_swing_figure.py
 """
 

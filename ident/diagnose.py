@@ -207,7 +207,7 @@ def rank(series: Series, base: CraneModel, wins: Windows, progress=None) -> tupl
 
 def candidate_document(item: Scored, series: Series, wins: Windows,
                        seen: evidence.Observed) -> dict:
-    """The CONTRACTS §3 entry of one candidate (plus its fitted values and look-alikes);
+    """The docs/formats.md §3 entry of one candidate (plus its fitted values and look-alikes);
     `seen` is what the data show of the model as it stands, quoted by the evidence."""
     measured = series.y[wins.samples()].reshape(-1, 4)
     after = fit_percent(measured, item.predictions.reshape(-1, 4))

@@ -193,7 +193,7 @@ def free_run(series: Series, model: CraneModel) -> np.ndarray:
 
 
 def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> np.ndarray:
-    """Per channel 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) over the rows given (CONTRACTS §3); NaN for a
+    """Per channel 100·(1 − ‖y − ŷ‖/‖y − ȳ‖) over the rows given (docs/formats.md §3); NaN for a
     channel that never changed, where the fit is undefined (not a perfect 100 %)."""
     spread = np.linalg.norm(y - y.mean(axis=0), axis=0)
     error = np.linalg.norm(y - y_hat, axis=0)

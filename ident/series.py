@@ -64,7 +64,7 @@ def _column(columns: dict, name: str) -> np.ndarray:
 
 def from_columns(columns: dict, config: CraneConfig | None, source: str = "recording",
                  min_seconds: float = MIN_SECONDS) -> Series:
-    """Validate recording columns (CONTRACTS §2) into a Series; every problem is named."""
+    """Validate recording columns (docs/formats.md §2) into a Series; every problem is named."""
     missing = [name for name in REQUIRED if name not in columns]
     if missing:
         raise IdentificationError(f"{source}: missing column(s) {', '.join(missing)} "

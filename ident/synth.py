@@ -34,7 +34,7 @@ def reference(t: np.ndarray, scale: float = 0.5,
               scale_gamma: float = 0.2) -> tuple[np.ndarray, ...]:
     """x_ref (39) about X_CENTRE and γ_ref (41), and their rates, shrunk by the scales.
 
-    γ_ref at full size asks 5 rad/s² of the jib, 50 % more than 10 V gives the CONTRACTS
+    γ_ref at full size asks 5 rad/s² of the jib, 50 % more than 10 V gives the default
     crane (Kmγ J₀/(J₀ + M x² + m x²) ≈ 0.34 rad/s²/V at mid-jib), and x_ref at full size
     swings the load by 0.6 rad: the defaults keep drives out of saturation and the swing
     below 0.3 rad, as a lab would."""

@@ -1,4 +1,4 @@
-"""The workbench's operations as plain-dict documents (CONTRACTS §3), for the CLI and the daemon."""
+"""The workbench's operations as plain-dict documents (docs/formats.md §3), for the CLI and the daemon."""
 
 from __future__ import annotations
 

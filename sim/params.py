@@ -1,4 +1,4 @@
-"""The crane parameter file of CONTRACTS §1: load, validate, save.
+"""The crane parameter file of docs/formats.md §1: load, validate, save.
 
 Every value is read and range-checked here, once; unknown keys are errors with the key's name
 (and a hint when the key looks like a known one in other units), never silently ignored.
@@ -117,7 +117,7 @@ class AxisFriction:
 
 @dataclasses.dataclass(frozen=True)
 class Crane:
-    """Rigid-body parameters of the crane (CONTRACTS §1 `crane`)."""
+    """Rigid-body parameters of the crane (docs/formats.md §1 `crane`)."""
 
     cable_length_m: float
     load_mass_kg: float
@@ -305,7 +305,7 @@ def loads_config(text: str, source: str = "<string>") -> CraneConfig:
 
 
 def load_config(path: str | Path) -> CraneConfig:
-    """Read and validate a parameter file (CONTRACTS §1)."""
+    """Read and validate a parameter file (docs/formats.md §1)."""
     path = Path(path)
     try:
         raw = read_regular(path)
@@ -328,7 +328,7 @@ def save_config(config: CraneConfig, path: str | Path) -> None:
 
 
 def paper_config() -> CraneConfig:
-    """The lab crane of CONTRACTS §1 with the paper's identified friction (40), (42)."""
+    """The lab crane of docs/formats.md §1 with the paper's identified friction (40), (42)."""
     return config_from_dict({
         "crane": {"cable_length_m": 0.9, "load_mass_kg": 0.6, "trolley_mass_kg": 2.0,
                   "jib_inertia_kgm2": 1.2, "motor_gain_x": 1.0, "motor_gain_gamma": 0.6,
@@ -345,7 +345,7 @@ def paper_config() -> CraneConfig:
 
 
 def default_config() -> CraneConfig:
-    """The example parameter file of CONTRACTS §1 verbatim (symmetric friction)."""
+    """The example parameter file of docs/formats.md §1 verbatim (symmetric friction)."""
     return config_from_dict({
         "crane": {"cable_length_m": 0.9, "load_mass_kg": 0.6, "trolley_mass_kg": 2.0,
                   "jib_inertia_kgm2": 1.2, "motor_gain_x": 1.0, "motor_gain_gamma": 0.6,

@@ -1,4 +1,4 @@
-"""Recordings of CONTRACTS §2 (CSV plus JSON sidecar): written crash-safely, read strictly.
+"""Recordings of docs/formats.md §2 (CSV plus JSON sidecar): written crash-safely, read strictly.
 
 Writing: every row reaches the operating system as soon as it is written (a killed process
 loses nothing but possibly a torn last line) and a background thread fsyncs at least every
@@ -493,7 +493,7 @@ def _read_table(path: str | Path, required: tuple[str, ...]) -> tuple[Recording,
 
 
 def read_recording(path: str | Path) -> Recording:
-    """Read and validate a recording (CONTRACTS §2) and its sidecar, if there is one."""
+    """Read and validate a recording (docs/formats.md §2) and its sidecar, if there is one."""
     return _read_table(path, REQUIRED_COLUMNS)[0]
 
 

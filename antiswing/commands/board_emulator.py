@@ -20,10 +20,10 @@ def register(subparsers) -> None:
                     "simulated crane behind a pseudo-terminal. Prints the device path on "
                     "stdout (use it as `antiswing daemon --driver serial --device PATH`), then "
                     "runs until SIGINT or SIGTERM.")
-    parser.add_argument("--config", metavar="P.json", help="crane parameter file (CONTRACTS §1; "
-                        "default: the CONTRACTS example)")
+    parser.add_argument("--config", metavar="P.json", help="crane parameter file (docs/formats.md §1; "
+                        "default: the default crane of docs/formats.md)")
     parser.add_argument("--effects", default="", metavar="LIST",
-                        help="plant effects NAME[:AXIS],… (CONTRACTS §4)")
+                        help="plant effects NAME[:AXIS],… (docs/formats.md §4)")
     parser.add_argument("--sensors", choices=("ideal", "realistic"), default="realistic",
                         help="encoder model (default realistic: whole quadrature counts)")
     parser.add_argument("--noise-counts", type=float, default=0.0,

@@ -19,13 +19,13 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "daemon", help="run the crane daemon (REST + WebSocket API)",
         description="Run the 100 Hz control loop on a crane driver and serve the API of "
-                    "CONTRACTS §5. Prints the URL and the operator token at start-up.")
+                    "docs/formats.md §5. Prints the URL and the operator token at start-up.")
     parser.add_argument("--driver", default="sim", choices=driver_names(),
                         help="crane driver (default: sim, the simulated crane)")
     parser.add_argument("--device", help="serial device of the interface board (--driver serial)")
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
-    parser.add_argument("--config", help="crane parameter file (default: CONTRACTS example)")
+    parser.add_argument("--config", help="crane parameter file (default: the default crane of docs/formats.md)")
     parser.add_argument("--data-dir", help="recordings folder "
                         "(default $XDG_DATA_HOME/antiswing or ~/.local/share/antiswing)")
     parser.add_argument("--token-file", help="token file (default "

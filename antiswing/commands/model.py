@@ -28,7 +28,7 @@ def register(subparsers) -> None:
                     "length to one or more recordings and writes the result to --out.")
     parser.add_argument("action", choices=ACTIONS)
     parser.add_argument("recording", nargs="?", type=Path, metavar="REC.csv",
-                        help="recording (CONTRACTS §2); its sidecar gives the crane parameters")
+                        help="recording (docs/formats.md §2); its sidecar gives the crane parameters")
     # only calibrate takes several recordings (one crane, fitted jointly)
     parser.add_argument("more", nargs="*", type=Path, metavar="REC2.csv",
                         help="calibrate: further recordings of the same crane")

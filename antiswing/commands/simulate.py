@@ -24,7 +24,7 @@ def register(subparsers) -> None:
         "simulate", help="simulate the crane: replay inputs open-loop, or run a maneuver",
         description="Replay the t,u_x,u_gamma columns of --inputs open-loop through the full "
                     "nonlinear plant, or run a closed-loop maneuver of the paper (--maneuver). "
-                    "Writes a recording (CSV + JSON sidecar, CONTRACTS §2).")
+                    "Writes a recording (CSV + JSON sidecar, docs/formats.md §2).")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--inputs", type=Path, metavar="U.csv",
                         help="commands to replay (columns t,u_x,u_gamma; optional x,gamma,L)")
@@ -34,7 +34,7 @@ def register(subparsers) -> None:
     parser.add_argument("--friction-compensation", action="store_true",
                         help="cancel the configured friction (eqs. 21-22) during --maneuver")
     parser.add_argument("--config", type=Path, default=None, metavar="P.json",
-                        help="crane parameter file (CONTRACTS §1); required with --maneuver, "
+                        help="crane parameter file (docs/formats.md §1); required with --maneuver, "
                              "defaults to the sidecar of --inputs where there is one")
     parser.add_argument("--out", type=Path, required=True, metavar="REC.csv",
                         help="recording to write (its sidecar goes beside it)")
@@ -90,7 +90,7 @@ def replay_command(args: argparse.Namespace) -> int:
     meta = {"driver": "sim", "controller": "open-loop replay", "software": f"antiswing {__version__}",
             "inputs": str(args.inputs), "effects": [spec.label for spec in specs],
             "sensors": sensors.to_dict()}
-    # the sidecar is the parameter file in force (CONTRACTS §2): the plant's effects included
+    # the sidecar is the parameter file in force (docs/formats.md §2): the plant's effects included
     in_force = config_from_dict({**config.to_dict(), "effects": {
         **config.effects, **{spec.label: dict(spec.values) for spec in specs}}})
     write_recording(args.out, columns, in_force, meta)

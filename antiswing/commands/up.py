@@ -32,7 +32,7 @@ def register(subparsers) -> None:
     add_console_options(parser)
     parser.add_argument("--api-port", type=int, default=8000,
                         help="the daemon's TCP port on 127.0.0.1 (default 8000)")
-    parser.add_argument("--config", help="crane parameter file (default: CONTRACTS example)")
+    parser.add_argument("--config", help="crane parameter file (default: the default crane of docs/formats.md)")
     parser.add_argument("--effects", default="", help="extra plant effects NAME[:AXIS],…")
     parser.add_argument("--data-dir", help="recordings folder (default: the daemon's)")
     parser.add_argument("--token-file", help="token file (default: the daemon's)")
@@ -68,7 +68,7 @@ def _forward(stream, lines: queue.Queue) -> None:
 
 
 def _wait_for_token(daemon: subprocess.Popen, lines: queue.Queue) -> str:
-    """The token the daemon prints at start-up (CONTRACTS §5)."""
+    """The token the daemon prints at start-up (docs/formats.md §5)."""
     deadline = time.monotonic() + START_TIMEOUT_S
     while time.monotonic() < deadline:
         try:

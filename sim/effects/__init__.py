@@ -1,4 +1,4 @@
-"""The effect library of CONTRACTS §4: one module per effect, looked up by name."""
+"""The effect library of docs/formats.md §4: one module per effect, looked up by name."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""CONTRACTS §3: every subcommand exists and has --help; no subcommand is a usage error."""
+"""docs/formats.md §3: every subcommand exists and has --help; no subcommand is a usage error."""
 
 import subprocess
 import sys

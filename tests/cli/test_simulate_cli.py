@@ -36,7 +36,7 @@ def test_replay_writes_a_recording_that_starts_where_the_inputs_say(tmp_path, co
     assert len(rec) == len(t)
     assert rec["x"][0] == pytest.approx(0.3) and rec["gamma"][0] == pytest.approx(0.1)
     assert rec["x"][-1] > 0.5  # the trolley moved out
-    assert rec["phi"][5] > 0   # and the load trailed it: φ > 0 first (CONTRACTS §2)
+    assert rec["phi"][5] > 0   # and the load trailed it: φ > 0 first (docs/formats.md §2)
     np.testing.assert_allclose(rec["u_x"], u_x)
     assert (rec.config.crane, rec.config.friction_x) == (default_config().crane, default_config().friction_x)
     assert json.loads(out.with_suffix(".json").read_text())["recording"]["driver"] == "sim"

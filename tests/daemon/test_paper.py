@@ -1,4 +1,4 @@
-"""`antiswing paper --out DIR`: results.json follows CONTRACTS §3 and the figures are written."""
+"""`antiswing paper --out DIR`: results.json follows docs/formats.md §3 and the figures are written."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""`antiswing model …` and `antiswing identify friction` on recording files (CONTRACTS §3)."""
+"""`antiswing model …` and `antiswing identify friction` on recording files (docs/formats.md §3)."""
 
 import json
 

@@ -271,7 +271,7 @@ def test_swing_under_a_free_trolley_has_the_cart_pendulum_period():
     assert _period(states[:, ix.PHI]) == pytest.approx(expected, rel=2e-5)
 
 
-# --- sign conventions (CONTRACTS §2) --------------------------------------------------------
+# --- sign conventions (docs/formats.md §2) --------------------------------------------------------
 
 def _first_move(signal):
     return signal[np.flatnonzero(np.abs(signal) > 1e-12)[0]]
