@@ -19,7 +19,7 @@ TRAIN, HELD_OUT, SECOND = (REAL / f"itb_trolley_step_{run}.csv"
                            for run in ("pwm700_run1", "pwm725_run1", "pwm650_run2"))
 SLEW = ("crane.motor_gain_gamma", "friction.gamma.coulomb_v", "friction.gamma.viscous_vs")
 
-# The parameter file handed to calibrate, relative to the truth (the CONTRACTS crane).
+# The parameter file handed to calibrate, relative to the truth (the default crane).
 OFF = {("crane", "motor_gain_x"): 1.3, ("crane", "motor_gain_gamma"): 0.7,
        ("x", "coulomb_v"): 1.5, ("x", "viscous_vs"): 0.5,
        ("gamma", "coulomb_v"): 0.5, ("gamma", "viscous_vs"): 1.5,
@@ -59,7 +59,7 @@ def _truth(config, name: str) -> float:
 
 @pytest.fixture(scope="module")
 def lab60(tmp_path_factory, config):
-    """A 60 s lab-like run of the CONTRACTS crane; the sidecar holds the true file."""
+    """A 60 s lab-like run of the default crane; the sidecar holds the true file."""
     path = tmp_path_factory.mktemp("cal") / "lab60.csv"
     write_recording(path, synth.generate(config, seconds=60.0, seed=1), config,
                     {"notes": "synthetic identification run"})

@@ -1,4 +1,4 @@
-"""The parameter file: the CONTRACTS example loads, every kind of bad file is refused by name."""
+"""The parameter file: the default crane of docs/formats.md loads, every kind of bad file is refused by name."""
 
 import copy
 import json
