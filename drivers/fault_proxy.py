@@ -9,10 +9,14 @@ are probabilities per frame, `drop_next` loses the next N frames, `flip_rate` is
 that any byte is replaced by another, `delay_s` a latency added to every
 frame (order kept), `silent` drops everything (a frozen board, a cut cable). Faults can be changed
 while frames flow; `FaultStats` count what was done to them. A seed makes a run repeatable.
+With `link=PATH` the host opens a symlink to the proxy's pty, and `hang_up()` unplugs and replugs
+it: the host's end hangs up and a new pty takes the link's path, as a USB adapter that drops off
+the bus comes back under the same /dev/serial/by-id name.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import heapq
 import os
@@ -139,8 +143,9 @@ class FaultProxy:
     manager. `to_host` and `to_board` are the two directions' Faults, `stats` their counts."""
 
     def __init__(self, board_device: str, *, seed: int | None = None,
-                 realtime: bool = False) -> None:
+                 realtime: bool = False, link: str | os.PathLike | None = None) -> None:
         self.board_device = board_device
+        self.link = os.fspath(link) if link is not None else None
         # a wire is not scheduled: where permitted, the forwarding thread runs SCHED_FIFO above
         # the board and the host, so that only the faults asked for delay a frame
         self.realtime = realtime
@@ -151,6 +156,9 @@ class FaultProxy:
         self._fds: dict[str, int] = {}
         self._thread: threading.Thread | None = None
         self._stopping = False
+        self._replug = threading.Event()     # asked of the forwarding thread
+        self._replugged = threading.Event()  # done by it
+        self.hang_ups = 0
 
     @property
     def to_host(self) -> Faults:
@@ -167,19 +175,41 @@ class FaultProxy:
         try:
             board = os.open(self.board_device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
             tty.setraw(board)
-            master, slave = os.openpty()
         except OSError as exc:
             raise DriverError(f"fault proxy: cannot open {self.board_device}: {exc}") from exc
-        tty.setraw(slave)
-        os.set_blocking(master, False)
         wake_r, wake_w = os.pipe()
-        self._fds = {"board": board, "host": master, "slave": slave, "wake_r": wake_r,
-                     "wake_w": wake_w}
-        self.device = os.ttyname(slave)
+        self._fds = {"board": board, "wake_r": wake_r, "wake_w": wake_w}
+        self._host_pty()
+        self.device = self.link or os.ttyname(self._fds["slave"])
         self._stopping = False
         self._thread = threading.Thread(target=self._run, name="fault-proxy", daemon=True)
         self._thread.start()
         return self.device
+
+    def _host_pty(self) -> None:
+        """A new pty for the host (the proxy keeps its slave open too, so that the host's
+        opening it never races a pty without a slave); the link points at it."""
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        self._fds.update(host=master, slave=slave)
+        if self.link is not None:
+            staging = f"{self.link}.new"
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(staging)
+            os.symlink(os.ttyname(slave), staging)
+            os.replace(staging, self.link)   # the link is never missing, only switched
+
+    def hang_up(self) -> None:
+        """Unplug and replug: close the host's pty (its end hangs up: the host sees the device
+        disconnected) and offer a new one at the same link. Needs `link`. Faults are kept."""
+        if self.link is None:
+            raise DriverError("fault proxy: hang_up needs a link path the new pty can take")
+        self._replugged.clear()
+        self._replug.set()
+        os.write(self._fds["wake_w"], b"h")
+        if not self._replugged.wait(5.0):
+            raise DriverError("fault proxy: the forwarding thread did not hang up")
 
     def stop(self) -> None:
         if self._thread is not None:
@@ -190,6 +220,9 @@ class FaultProxy:
         for fd in self._fds.values():
             os.close(fd)
         self._fds = {}
+        if self.link is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.link)
 
     def __enter__(self) -> "FaultProxy":
         self.start()
@@ -206,17 +239,18 @@ class FaultProxy:
             except (AttributeError, OSError):
                 self.realtime = False
         fds = self._fds
-        # bytes read from `source` go through direction `name` and out to `sink`
-        routes = {fds["host"]: ("to_board", fds["board"]), fds["board"]: ("to_host", fds["host"])}
         selector = selectors.DefaultSelector()
-        for fd in routes:
-            selector.register(fd, selectors.EVENT_READ)
+        routes = self._routes(selector)
         selector.register(fds["wake_r"], selectors.EVENT_READ)
         timeout: float | None = None
         while not self._stopping:
             for key, _ in selector.select(timeout):
                 if key.fd == fds["wake_r"]:
                     os.read(key.fd, 64)
+                    if self._replug.is_set():
+                        routes = self._replug_host(selector, routes)
+                    continue
+                if key.fd not in routes:   # the host pty closed in this same round
                     continue
                 name, _ = routes[key.fd]
                 try:
@@ -227,6 +261,27 @@ class FaultProxy:
                 self._dirs[name].take(data, time.monotonic())
             timeout = self._flush(routes)
         selector.close()
+
+    def _routes(self, selector) -> dict[int, tuple[str, int]]:
+        """Bytes read from a route's fd go through direction `name` and out to its sink."""
+        fds = self._fds
+        routes = {fds["host"]: ("to_board", fds["board"]), fds["board"]: ("to_host", fds["host"])}
+        for fd in routes:
+            selector.register(fd, selectors.EVENT_READ)
+        return routes
+
+    def _replug_host(self, selector, routes) -> dict[int, tuple[str, int]]:
+        for fd in routes:
+            selector.unregister(fd)
+        os.close(self._fds.pop("host"))
+        os.close(self._fds.pop("slave"))
+        self._dirs["to_board"].buf.clear()   # a frame cut by the hang-up is gone with it
+        self._dirs["to_host"].out.clear()
+        self._host_pty()
+        self.hang_ups += 1
+        self._replug.clear()
+        self._replugged.set()
+        return self._routes(selector)
 
     def _flush(self, routes) -> float | None:
         """Write what is due; the selector's time-out until the next frame is due."""

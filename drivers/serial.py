@@ -7,8 +7,10 @@ estimate from the last two (drivers/report_buffer.py: the read phase is re-acqui
 lost, late or corrupted report); `sample_timeout_periods` periods without a new report is a lost
 link (FAULT). enable() and safe_stop() send their request and return; the answer is checked as
 it comes (a missing Enable ack faults at a later read, a Disable the board's reports contradict
-is sent again, and the board's watchdog stops the crane whatever the host does). With a board
-that has no clock of its own (the emulator's step mode) read() polls it, which advances it one
+is sent again, and the board's watchdog stops the crane whatever the host does). reset_fault()
+on a link whose device hung up starts the re-open (Hello/Info, Disable, a first report) as a
+task on the driver's event loop and returns: the driver stays in FAULT until it succeeds, and
+enable() meanwhile is refused. With a board that has no clock of its own (the emulator's step mode) read() polls it, which advances it one
 period. docs/wire_protocol.md says why not poll-on-demand.
 """
 
@@ -29,7 +31,7 @@ import serial_asyncio_fast
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import Driver, DriverState, Sample, Status
 from antiswing.drivers.report_buffer import Received, ReportBuffer
-from antiswing.errors import ConfigError, DriverError, ProtocolError
+from antiswing.errors import ConfigError, ConflictError, DriverError, ProtocolError
 from antiswing.sim.params import CraneConfig, default_config
 from antiswing.sim.sensors import encoder_resolutions
 
@@ -119,6 +121,8 @@ class SerialDriver(Driver):
         self.nacks = 0
         self.read_waits = 0      # reads that waited for a report (polls; a first report)
         self.disable_resent = 0  # Disables sent again: the board's reports still showed it on
+        self.reopens = self.reopen_failures = 0   # re-opens after a hang-up started, failed
+        self._reopening: asyncio.Task | None = None
         # every Command sent, as (seq, dac_x, dac_gamma): to audit what the board applied
         self.sent_commands: collections.deque = collections.deque(maxlen=SENT_LOG)
         self._reset_link()
@@ -291,23 +295,67 @@ class SerialDriver(Driver):
         """Send Disable and return: the tick never waits for its Ack (a Disable the reports
         contradict is sent again; the board's watchdog stops the crane in any case)."""
         self._armed_after = self._enabling = None
+        if self._reopening is not None:
+            return   # the re-open's handshake sends a Disable: the amplifiers are off on opening
         if self._lost or self._writer is None or self._writer.is_closing():
             return   # nothing to send it on: the board's own watchdog stops the crane
         self._send_disable()
 
+    async def enable(self) -> None:
+        if self._reopening is not None:
+            raise ConflictError(f"driver serial: cannot enable: the board link to {self.device} "
+                                "is being re-opened; enable again once the driver is disabled "
+                                "(no longer in fault)")
+        await super().enable()
+
+    async def close(self) -> None:
+        await self._stop_reopening()
+        await super().close()
+
     async def reset_fault(self) -> None:
-        """Leave FAULT. A link that is still open (a board that went silent, a watchdog that
-        tripped) is kept and nothing waits for the board: a Hello restarts the board's view of
-        the host's sequence, and the next read faults again if the board is still silent. A
-        link that was lost is reopened (Driver.reset_fault)."""
-        if self.state is not DriverState.FAULT:
+        """Leave FAULT without waiting for the board (it is called from a tick). A link that is
+        still open (a board that went silent, a watchdog that tripped) is kept: a Hello
+        restarts the board's view of the host's sequence, and the next read faults again if the
+        board is still silent. A link that was lost is re-opened in the background
+        (`reopening`): FAULT until the board has answered, then OPEN; FAULT with the reason if
+        it does not answer. A second call while it runs changes nothing."""
+        if self.state is not DriverState.FAULT or self._reopening is not None:
             return
         if self._lost or self._writer is None or self._writer.is_closing():
-            await super().reset_fault()
+            self.reopens += 1
+            self._reopening = asyncio.get_running_loop().create_task(
+                self._reopen(), name=f"re-open {self.device}")
             return
         self.decoder.restart()
         self._post(wire.Hello())
         self._state, self.fault_reason = DriverState.OPEN, ""
+
+    @property
+    def reopening(self) -> bool:
+        """A re-open after a hang-up is under way (the driver is in FAULT meanwhile)."""
+        return self._reopening is not None
+
+    async def _reopen(self) -> None:
+        try:
+            await self._close()
+            await self._open()
+        except (DriverError, OSError) as exc:
+            self.reopen_failures += 1
+            self.fault_reason = f"driver serial: re-opening the link failed: {exc}"
+            log.warning("%s", self.fault_reason)
+        else:
+            self._state, self.fault_reason = DriverState.OPEN, ""
+            log.info("driver serial: link to %s re-opened", self.device)
+        finally:
+            self._reopening = None
+
+    async def _stop_reopening(self) -> None:
+        task = self._reopening
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+            self._reopening = None
 
     # --- I/O -------------------------------------------------------------------------------------
     async def _read(self) -> Sample:
@@ -368,8 +416,10 @@ class SerialDriver(Driver):
         for _ in range(3):   # the task's own turn comes first, the transport's callback next
             try:
                 pending = self._writer.serial.in_waiting
-            except (serial.SerialException, OSError, AttributeError):
-                return   # a link going down: connection_lost says why
+            except (serial.SerialException, OSError, AttributeError, TypeError):
+                # a link going down (the transport closes the port in an executor before it
+                # calls connection_lost: fd None, a TypeError): connection_lost says why
+                return
             if self.buffer.has_new() or not pending:
                 return
             await asyncio.sleep(0)
@@ -446,5 +496,6 @@ class SerialDriver(Driver):
         return {**self.decoder.stats(), "nacks": self.nacks, "read_waits": self.read_waits,
                 "read_behind": self.buffer.behind, "read_estimated": self.buffer.estimated,
                 "reports_stale": self.buffer.stale, "disable_resent": self.disable_resent,
+                "reopens": self.reopens, "reopen_failures": self.reopen_failures,
                 "board_rx_errors": board.rx_errors if board else None,
                 "board_status": board.status if board else None}

@@ -11,6 +11,7 @@ import pytest
 
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.fault_proxy import FaultProxy, _Direction, Faults, frame_end
+from antiswing.errors import DriverError
 
 REPORT = wire.Report(1, 0x7E7E, 0x7D, 0, 0, 0, 0, 1, 0)   # escapes in the body
 
@@ -80,6 +81,45 @@ def test_on_ptys_it_forwards_both_ways_and_a_silent_direction_passes_nothing():
             assert read_for(host, 0.1) == b""
             assert proxy.stats()["to_host"].dropped == 1
             os.close(host)
+    finally:
+        os.close(board_master)
+        os.close(board_slave)
+
+
+def test_a_hang_up_disconnects_the_host_and_a_new_pty_takes_the_links_path(tmp_path):
+    board_master, board_slave = os.openpty()
+    tty.setraw(board_slave)
+    link = tmp_path / "ttyBOARD"
+    try:
+        with FaultProxy(os.ttyname(board_slave), seed=1, link=link) as proxy:
+            assert proxy.device == str(link) and os.path.islink(link)
+            before = os.readlink(link)
+            host = os.open(proxy.device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+            tty.setraw(host)
+            proxy.hang_up()
+            # the old end is disconnected: readable, and reading it fails or finds nothing
+            assert select.select([host], [], [], 1.0)[0]
+            with pytest.raises(OSError):
+                if os.read(host, 64) == b"":
+                    raise OSError("end of file")
+            os.close(host)
+            assert os.readlink(link) != before and proxy.hang_ups == 1
+            host = os.open(proxy.device, os.O_RDWR | os.O_NOCTTY)   # the replugged device
+            tty.setraw(host)
+            os.write(board_master, wire.encode(REPORT, 9))
+            assert wire.Decoder().feed(read_for(host, 0.1))[0].message == REPORT
+            os.close(host)
+        assert not os.path.lexists(link)
+    finally:
+        os.close(board_master)
+        os.close(board_slave)
+
+
+def test_a_hang_up_needs_a_link():
+    board_master, board_slave = os.openpty()
+    try:
+        with FaultProxy(os.ttyname(board_slave)) as proxy, pytest.raises(DriverError, match="link"):
+            proxy.hang_up()
     finally:
         os.close(board_master)
         os.close(board_slave)

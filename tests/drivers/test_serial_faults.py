@@ -15,7 +15,7 @@ from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.fault_proxy import FaultProxy
 from antiswing.drivers.serial import SerialDriver
-from antiswing.errors import DriverError
+from antiswing.errors import ConflictError, DriverError
 from antiswing.sim.params import default_config
 
 P = 0.01
@@ -57,6 +57,23 @@ async def ticking(driver, ticks, before=None):
         if driver.state is DriverState.ENABLED:
             await driver.write(0.3 * math.sin(i / 7), 0.2 * math.cos(i / 5))
     return samples, None
+
+
+@contextlib.contextmanager
+def replugging_board(tmp_path, **emulator):
+    """Emulator, proxy, and the stable path the host opens (proxy.hang_up() replugs it)."""
+    with BoardEmulator(paced=True, **emulator) as board, \
+            FaultProxy(board.device, seed=1, link=tmp_path / "ttyBOARD") as proxy:
+        yield board, proxy
+
+
+async def until_reopened(driver, polls=500):
+    """Let the event loop run the driver's background re-open to its end (bounded)."""
+    for _ in range(polls):
+        if not driver.reopening:
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError("the re-open never ended")
 
 
 def runs_without_suspending(coro):
@@ -269,3 +286,109 @@ def test_the_daemon_publishes_the_fault_within_the_ticks_of_three_periods_and_ke
     assert service.loop.missed_ticks < 20
     assert driver.fault_reason.startswith("driver serial: no report")
     assert service.status()["driver"]["fault"] == driver.fault_reason
+
+
+def test_a_board_that_hung_up_and_came_back_silent_is_reopened_without_the_tick_waiting(tmp_path):
+    with replugging_board(tmp_path) as (board, proxy):
+        async def scenario():
+            driver = await connected(proxy, sample_timeout_periods=3)
+            await ticking(driver, 20)
+            proxy.to_host.silent = proxy.to_board.silent = True
+            proxy.hang_up()                     # unplugged; back at once, but silent
+            _, error = await ticking(driver, 10)
+            lost = driver.fault_reason
+            # before the fix: Hello/Info awaited in the call, 250 ms, and then a first report
+            reset_at_once = runs_without_suspending(driver.reset_fault())
+            during = driver.state, driver.reopening, driver.fault_reason
+            try:
+                await driver.enable()
+                refused = None
+            except ConflictError as exc:
+                refused = exc
+            again_at_once = runs_without_suspending(driver.reset_fault())   # one re-open only
+            await until_reopened(driver)
+            failed = driver.state, driver.fault_reason, driver.link_stats()
+            proxy.to_host.silent = proxy.to_board.silent = False
+            await driver.reset_fault()
+            await until_reopened(driver)
+            reopened = driver.state
+            await driver.enable()
+            _, error_after = await ticking(driver, 20)
+            running, stats = board.snapshot(), driver.link_stats()
+            await driver.close()
+            return (error, lost, reset_at_once, during, refused, again_at_once, failed, reopened,
+                    error_after, running, stats)
+
+        (error, lost, reset_at_once, during, refused, again_at_once, failed, reopened,
+         error_after, running, stats) = asyncio.run(scenario())
+    assert isinstance(error, DriverError) and "lost" in lost
+    assert reset_at_once and again_at_once
+    assert during == (DriverState.FAULT, True, lost)      # FAULT, reason kept, until it is up
+    assert refused is not None and "being re-opened" in str(refused)
+    state, reason, failed_stats = failed
+    assert state is DriverState.FAULT and "no interface board answers" in reason
+    assert failed_stats["reopens"] == 1 and failed_stats["reopen_failures"] == 1
+    assert reopened is DriverState.OPEN and stats["reopens"] == 2
+    assert error_after is None and running.enabled and not running.watchdog_tripped
+
+
+def test_a_close_during_a_reopen_ends_it_and_closes_the_link(tmp_path):
+    with replugging_board(tmp_path) as (board, proxy):
+        async def scenario():
+            driver = await connected(proxy)
+            proxy.to_host.silent = proxy.to_board.silent = True
+            proxy.hang_up()
+            await ticking(driver, 3)
+            await driver.reset_fault()
+            await asyncio.sleep(0.02)           # the re-open is waiting for the board
+            await driver.close()
+            return driver.state, driver.reopening
+
+        state, reopening = asyncio.run(scenario())
+    assert state is DriverState.CLOSED and not reopening
+
+
+def test_the_daemon_keeps_beating_while_a_hung_up_board_is_reopened(tmp_path):
+    from antiswing.daemon.service import CraneService
+
+    with replugging_board(tmp_path) as (board, proxy):
+        driver = SerialDriver(default_config(), device=proxy.device, **PATIENT)
+        service = CraneService(driver, default_config(), tmp_path, clock=RealClock())
+        frames, publish = [], service.telemetry.publish
+        service.telemetry.publish = lambda frame: (frames.append(
+            (driver.reopening, frame["flags"], frame["mode"])), publish(frame))
+
+        async def scenario():
+            task = asyncio.create_task(service.run(max_ticks=200))
+            while service.loop.tick < 5:
+                await asyncio.sleep(0.001)
+            await service.call(service.cmd_enable)
+            proxy.to_host.silent = proxy.to_board.silent = True
+            proxy.hang_up()
+            while driver.state is not DriverState.FAULT:
+                await asyncio.sleep(0.001)
+            await service.call(service.cmd_reset)
+            try:
+                await service.call(service.cmd_enable)
+                refused = None
+            except ConflictError as exc:
+                refused = exc
+            await until_reopened(driver)
+            failed = driver.fault_reason
+            proxy.to_host.silent = proxy.to_board.silent = False
+            await service.call(service.cmd_reset)
+            with contextlib.suppress(ConflictError):
+                await service.call(service.cmd_enable)   # starts the re-open, refused meanwhile
+            await until_reopened(driver)
+            enabled = await service.call(service.cmd_enable)
+            since = len(frames)
+            await task
+            return refused, failed, enabled, frames[since:]
+
+        refused, failed, enabled, after = asyncio.run(scenario())
+    assert refused is not None and "being re-opened" in str(refused)
+    assert "no interface board answers" in failed
+    # the handshake's 250 ms ran while the loop kept publishing its fault frames (before the
+    # fix, the tick running the enable waited for it: no frame at all until it failed)
+    assert sum(reopening and flags & Status.FAULT for reopening, flags, _ in frames) >= 10
+    assert enabled == {"driver": "enabled"} and any(mode == "hold" for _, _, mode in after)
