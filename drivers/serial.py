@@ -121,6 +121,7 @@ class SerialDriver(Driver):
         self.nacks = 0
         self.read_waits = 0      # reads that waited for a report (polls; a first report)
         self.disable_resent = 0  # Disables sent again: the board's reports still showed it on
+        self.polls_resent = 0    # Polls to a stepping board sent again: no report came
         self.reopens = self.reopen_failures = 0   # re-opens after a hang-up started, failed
         self._reopening: asyncio.Task | None = None
         # every Command sent, as (seq, dac_x, dac_gamma): to audit what the board applied
@@ -381,11 +382,15 @@ class SerialDriver(Driver):
         return self._sample(t, counts, self.buffer.newest.report.status, Status.ESTIMATED)
 
     async def _polled_sample(self) -> Sample:
-        """A board without a clock: each Poll advances it one period and answers a report."""
+        """A board without a clock: each Poll advances it one period and answers a report. Its
+        time is the host's polls, so the read waits for the answer to its own Poll (a report
+        that came before it answers an older one), sending the Poll again each period none
+        came: the Poll or its report was lost on the way (a report lost costs the board one
+        extra period; the time in the samples shows it)."""
+        before = self.buffer.received
         self._send(wire.Poll())
-        if not self.buffer.has_new():
-            self.read_waits += 1
-            await self._wait_for_report()
+        self.read_waits += 1
+        await self._wait_for_report(after=before, resend=wire.Poll())
         if self._lost:
             raise DriverError(self._lost)
         return self._report_sample(self.buffer.take(asyncio.get_running_loop().time(),
@@ -424,18 +429,26 @@ class SerialDriver(Driver):
                 return
             await asyncio.sleep(0)
 
-    async def _wait_for_report(self) -> None:
-        """Until a report not returned yet is here: at opening and for a stepping board."""
+    async def _wait_for_report(self, after: int = 0,
+                               resend: wire.Message | None = None) -> None:
+        """Until a report numbered above `after` is here (at opening, and for a stepping
+        board), sending `resend` again each period none came; FAULT past the time-out."""
         timeout = self.sample_timeout_periods * self.period_s
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
-        while not self.buffer.has_new() and not self._lost:
+        while self.buffer.received <= after and not self._lost:
+            left = deadline - loop.time()
+            if left <= 0:
+                raise DriverError(f"driver serial: no report from the board on {self.device} "
+                                  f"within {timeout * 1000:g} ms (link lost?)")
             self._report_event.clear()
             try:
-                await asyncio.wait_for(self._report_event.wait(), deadline - loop.time())
+                await asyncio.wait_for(self._report_event.wait(),
+                                       left if resend is None else min(left, self.period_s))
             except asyncio.TimeoutError:
-                raise DriverError(f"driver serial: no report from the board on {self.device} "
-                                  f"within {timeout * 1000:g} ms (link lost?)") from None
+                if resend is not None and loop.time() < deadline:
+                    self.polls_resent += 1
+                    self._send(resend)
 
     def _report_sample(self, got: Received) -> Sample:
         self._check_board(got)
@@ -496,6 +509,6 @@ class SerialDriver(Driver):
         return {**self.decoder.stats(), "nacks": self.nacks, "read_waits": self.read_waits,
                 "read_behind": self.buffer.behind, "read_estimated": self.buffer.estimated,
                 "reports_stale": self.buffer.stale, "disable_resent": self.disable_resent,
-                "reopens": self.reopens, "reopen_failures": self.reopen_failures,
+                "polls_resent": self.polls_resent, "reopens": self.reopens, "reopen_failures": self.reopen_failures,
                 "board_rx_errors": board.rx_errors if board else None,
                 "board_status": board.status if board else None}

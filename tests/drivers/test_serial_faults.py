@@ -392,3 +392,28 @@ def test_the_daemon_keeps_beating_while_a_hung_up_board_is_reopened(tmp_path):
     # fix, the tick running the enable waited for it: no frame at all until it failed)
     assert sum(reopening and flags & Status.FAULT for reopening, flags, _ in frames) >= 10
     assert enabled == {"driver": "enabled"} and any(mode == "hold" for _, _, mode in after)
+
+
+@pytest.mark.parametrize("direction", ["to_board", "to_host"])
+def test_a_stepping_board_whose_poll_or_report_is_lost_is_polled_again(direction):
+    with BoardEmulator(paced=False) as board, FaultProxy(board.device, seed=1) as proxy:
+        async def scenario():
+            driver = SerialDriver(default_config(), device=proxy.device, watchdog_ms=1000,
+                                  sample_timeout_periods=20)
+            await driver.open()
+            before = [await driver.read() for _ in range(3)]
+            setattr(getattr(proxy, direction), "drop_next", 1)   # the next Poll, or its Report
+            after = [await driver.read() for _ in range(3)]
+            stats = driver.link_stats()
+            await driver.close()
+            return before, after, stats
+
+        before, after, stats = asyncio.run(scenario())
+    assert stats["polls_resent"] >= 1            # before: no report within the time-out: FAULT
+    samples = before + after
+    steps = [round((b.t - a.t) / P) for a, b in zip(samples, samples[1:])]
+    # a lost Report's Poll did step the board: its time jumps one period there, and only there;
+    # every later read is the answer to its own Poll again (one step each)
+    assert all(step >= 1 for step in steps) and steps[-2:] == [1, 1]
+    # (a Poll sent again because the machine was slow, not lost, steps the board one more)
+    assert sum(steps) - len(steps) == stats["polls_resent"] - (direction == "to_board")
