@@ -72,14 +72,17 @@ class _BoardLink(asyncio.Protocol):
         self.closed = asyncio.get_running_loop().create_future()
 
     def data_received(self, data: bytes) -> None:
+        if self.driver._link is not self:   # a link replaced by a re-open: nothing of it counts
+            return
         for frame in self.driver.decoder.feed(data):
             self.driver._dispatch(frame)
 
     def connection_lost(self, exc: Exception | None) -> None:
         if not self.closed.done():
             self.closed.set_result(None)
-        self.driver._lose(f"driver serial: link to {self.driver.device} lost: "
-                          f"{exc or 'the device closed the link'}")
+        if self.driver._link is self:
+            self.driver._lose(f"driver serial: link to {self.driver.device} lost: "
+                              f"{exc or 'the device closed the link'}")
 
 
 @dataclasses.dataclass
@@ -143,22 +146,29 @@ class SerialDriver(Driver):
 
     # --- link ----------------------------------------------------------------------------------
     async def _open(self) -> None:
-        self._reset_link()
-        self.decoder = wire.Decoder(in_order=True)
-        try:
-            self._writer, self._link = await serial_asyncio_fast.create_serial_connection(
-                asyncio.get_running_loop(), lambda: _BoardLink(self), self.device,
-                baudrate=self.baudrate, exclusive=True)
-            # whatever the board sent while nobody listened is stale
-            self._writer.serial.reset_input_buffer()
-        except (serial.SerialException, OSError, ValueError) as exc:
-            raise DriverError(f"driver serial: cannot open {self.device}: "
-                              f"{_open_failure(exc)}") from exc
+        await self._connect()
         try:
             await self._handshake()
         except DriverError:
             await self._close()
             raise
+
+    async def _connect(self) -> None:
+        """Open the device; waits for the OS, never for the board (so a tick may call it)."""
+        self._reset_link()
+        self.decoder = wire.Decoder(in_order=True)
+        try:
+            # pyserial opens with O_NONBLOCK, so this does not wait for a carrier or a board;
+            # done here rather than in create_serial_connection's executor thread, so that
+            # opening does not suspend the caller (connection_for_serial has no await)
+            port = serial.serial_for_url(self.device, baudrate=self.baudrate, exclusive=True)
+            self._writer, self._link = await serial_asyncio_fast.connection_for_serial(
+                asyncio.get_running_loop(), lambda: _BoardLink(self), port)
+            # whatever the board sent while nobody listened is stale
+            port.reset_input_buffer()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DriverError(f"driver serial: cannot open {self.device}: "
+                              f"{_open_failure(exc)}") from exc
 
     async def _handshake(self) -> None:
         """Identify the board, take its period and encoder decoding, leave it disabled."""
@@ -317,38 +327,55 @@ class SerialDriver(Driver):
         """Leave FAULT without waiting for the board (it is called from a tick). A link that is
         still open (a board that went silent, a watchdog that tripped) is kept: a Hello
         restarts the board's view of the host's sequence, and the next read faults again if the
-        board is still silent. A link that was lost is re-opened in the background
-        (`reopening`): FAULT until the board has answered, then OPEN; FAULT with the reason if
-        it does not answer. A second call while it runs changes nothing."""
+        board is still silent. A link that was lost is dropped and the device opened again at
+        once (DriverError now if it cannot be: a device that is gone); the handshake runs in
+        the background (`reopening`): FAULT until the board has answered, then OPEN; FAULT with
+        the reason if it does not answer. A second call while it runs changes nothing."""
         if self.state is not DriverState.FAULT or self._reopening is not None:
             return
-        if self._lost or self._writer is None or self._writer.is_closing():
-            self.reopens += 1
-            self._reopening = asyncio.get_running_loop().create_task(
-                self._reopen(), name=f"re-open {self.device}")
+        if not (self._lost or self._writer is None or self._writer.is_closing()):
+            self.decoder.restart()
+            self._post(wire.Hello())
+            self._state, self.fault_reason = DriverState.OPEN, ""
             return
-        self.decoder.restart()
-        self._post(wire.Hello())
-        self._state, self.fault_reason = DriverState.OPEN, ""
+        self.reopens += 1
+        self._drop_link()
+        try:
+            await self._connect()
+        except DriverError as exc:
+            self._reopen_failed(exc)
+            raise
+        self._reopening = asyncio.get_running_loop().create_task(
+            self._reopen(), name=f"re-open {self.device}")
 
     @property
     def reopening(self) -> bool:
         """A re-open after a hang-up is under way (the driver is in FAULT meanwhile)."""
         return self._reopening is not None
 
+    def _drop_link(self) -> None:
+        """Let go of a lost link without waiting for it: its callbacks no longer count."""
+        if self._writer is not None:
+            self._writer.close()
+        self._fail_pending("the link was dropped to re-open it")
+        self._writer = self._link = None
+
     async def _reopen(self) -> None:
         try:
-            await self._close()
-            await self._open()
+            await self._handshake()
         except (DriverError, OSError) as exc:
-            self.reopen_failures += 1
-            self.fault_reason = f"driver serial: re-opening the link failed: {exc}"
-            log.warning("%s", self.fault_reason)
+            await self._close()
+            self._reopen_failed(exc)
         else:
             self._state, self.fault_reason = DriverState.OPEN, ""
             log.info("driver serial: link to %s re-opened", self.device)
         finally:
             self._reopening = None
+
+    def _reopen_failed(self, exc: Exception) -> None:
+        self.reopen_failures += 1
+        self.fault_reason = f"driver serial: re-opening the link failed: {exc}"
+        log.warning("%s", self.fault_reason)
 
     async def _stop_reopening(self) -> None:
         task = self._reopening

@@ -417,3 +417,28 @@ def test_a_stepping_board_whose_poll_or_report_is_lost_is_polled_again(direction
     assert all(step >= 1 for step in steps) and steps[-2:] == [1, 1]
     # (a Poll sent again because the machine was slow, not lost, steps the board one more)
     assert sum(steps) - len(steps) == stats["polls_resent"] - (direction == "to_board")
+
+
+def test_a_device_that_is_gone_fails_the_reset_at_once_and_keeps_the_fault():
+    board = BoardEmulator(paced=True)
+    board.start()
+    try:
+        async def scenario():
+            driver = await connected(board, sample_timeout_periods=3)
+            board.kill()                        # its pty vanishes: nothing to open again
+            _, error = await ticking(driver, 10)
+            coro = driver.reset_fault()
+            at_once = runs_without_suspending(coro)
+            try:
+                await driver.reset_fault()
+                refused = None
+            except DriverError as exc:
+                refused = exc
+            return error, at_once, refused, driver.state, driver.reopening, driver.fault_reason
+
+        error, at_once, refused, state, reopening, reason = asyncio.run(scenario())
+    finally:
+        board.stop()
+    assert isinstance(error, DriverError) and at_once
+    assert refused is not None and "cannot open" in str(refused)
+    assert state is DriverState.FAULT and not reopening and "re-opening the link failed" in reason
