@@ -15,7 +15,7 @@ from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.fault_proxy import FaultProxy
 from antiswing.drivers.serial import SerialDriver
-from antiswing.errors import ConflictError, DriverError
+from antiswing.errors import ConflictError, DriverError, SafetyError
 from antiswing.sim.params import default_config
 
 P = 0.01
@@ -348,6 +348,20 @@ def test_a_close_during_a_reopen_ends_it_and_closes_the_link(tmp_path):
     assert state is DriverState.CLOSED and not reopening
 
 
+async def operator_recovers(service, attempts):
+    """POST /api/reset then /api/driver/enable, as an operator would, until the drives are on
+    or `attempts` ran out: (the answer, or None, and the refusals on the way)."""
+    refusals = []
+    for _ in range(attempts):
+        try:
+            await service.call(service.cmd_reset)
+            return await service.call(service.cmd_enable), refusals
+        except (ConflictError, SafetyError) as exc:
+            refusals.append(str(exc))
+        await asyncio.sleep(0.01)
+    return None, refusals
+
+
 def test_the_daemon_keeps_beating_while_a_hung_up_board_is_reopened(tmp_path):
     from antiswing.daemon.service import CraneService
 
@@ -367,29 +381,20 @@ def test_the_daemon_keeps_beating_while_a_hung_up_board_is_reopened(tmp_path):
             proxy.hang_up()
             while driver.state is not DriverState.FAULT:
                 await asyncio.sleep(0.001)
-            await service.call(service.cmd_reset)
-            try:
-                await service.call(service.cmd_enable)
-                refused = None
-            except ConflictError as exc:
-                refused = exc
+            _, refused = await operator_recovers(service, 1)   # starts the re-open
             await until_reopened(driver)
             failed = driver.fault_reason
             proxy.to_host.silent = proxy.to_board.silent = False
-            await service.call(service.cmd_reset)
-            with contextlib.suppress(ConflictError):
-                await service.call(service.cmd_enable)   # starts the re-open, refused meanwhile
-            await until_reopened(driver)
-            enabled = await service.call(service.cmd_enable)
+            enabled, _ = await operator_recovers(service, 100)
             since = len(frames)
             await task
             return refused, failed, enabled, frames[since:]
 
         refused, failed, enabled, after = asyncio.run(scenario())
-    assert refused is not None and "being re-opened" in str(refused)
+    assert any("being re-opened" in refusal for refusal in refused), refused
     assert "no interface board answers" in failed
     # the handshake's 250 ms ran while the loop kept publishing its fault frames (before the
-    # fix, the tick running the enable waited for it: no frame at all until it failed)
+    # fix, the tick that re-opened waited for it: no frame at all until it failed)
     assert sum(reopening and flags & Status.FAULT for reopening, flags, _ in frames) >= 10
     assert enabled == {"driver": "enabled"} and any(mode == "hold" for _, _, mode in after)
 
