@@ -8,10 +8,12 @@ lost, late or corrupted report); `sample_timeout_periods` periods without a new 
 link (FAULT). enable() and safe_stop() send their request and return; the answer is checked as
 it comes (a missing Enable ack faults at a later read, a Disable the board's reports contradict
 is sent again, and the board's watchdog stops the crane whatever the host does). reset_fault()
-on a link whose device hung up starts the re-open (Hello/Info, Disable, a first report) as a
-task on the driver's event loop and returns: the driver stays in FAULT until it succeeds, and
-enable() meanwhile is refused. With a board that has no clock of its own (the emulator's step mode) read() polls it, which advances it one
-period. docs/wire_protocol.md says why not poll-on-demand.
+on a link whose device hung up opens the device again at once and runs the handshake
+(Hello/Info, Disable, a first report) as a task on the driver's event loop: the driver stays in
+FAULT until it succeeds, and enable() meanwhile is refused. With a board that has no clock of
+its own (the emulator's step mode) read() polls it, which advances it one period, and waits for
+that Poll's report, sending the Poll again each period none came. docs/wire_protocol.md says
+why not poll-on-demand.
 """
 
 from __future__ import annotations
@@ -536,6 +538,7 @@ class SerialDriver(Driver):
         return {**self.decoder.stats(), "nacks": self.nacks, "read_waits": self.read_waits,
                 "read_behind": self.buffer.behind, "read_estimated": self.buffer.estimated,
                 "reports_stale": self.buffer.stale, "disable_resent": self.disable_resent,
-                "polls_resent": self.polls_resent, "reopens": self.reopens, "reopen_failures": self.reopen_failures,
+                "polls_resent": self.polls_resent, "reopens": self.reopens,
+                "reopen_failures": self.reopen_failures,
                 "board_rx_errors": board.rx_errors if board else None,
                 "board_status": board.status if board else None}
