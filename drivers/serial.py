@@ -251,13 +251,16 @@ class SerialDriver(Driver):
             self.disable_resent += 1
             self._send_disable()
 
-    def _send(self, message: wire.Message) -> int:
+    def _check_link(self) -> None:
         if self._lost:
             raise DriverError(self._lost)
         if self._writer is None:
             raise DriverError(f"driver serial: the link to {self.device} is closed")
-        if self._writer.is_closing():   # closed under us: a write failed (connection_lost next)
+        if self._writer.is_closing():   # closed under us (a hang-up; connection_lost next)
             raise DriverError(f"driver serial: link to {self.device} lost: the device failed")
+
+    def _send(self, message: wire.Message) -> int:
+        self._check_link()
         seq = next(self._seq) % 256
         self._writer.write(wire.encode(message, seq))
         return seq
@@ -389,8 +392,7 @@ class SerialDriver(Driver):
 
     # --- I/O -------------------------------------------------------------------------------------
     async def _read(self) -> Sample:
-        if self._lost:
-            raise DriverError(self._lost)
+        self._check_link()   # a hang-up is seen by the read, not by the write after it
         self._check_enable()
         if not self.info.flags & wire.INFO_PACED:
             return await self._polled_sample()

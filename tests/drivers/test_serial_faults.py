@@ -55,7 +55,10 @@ async def ticking(driver, ticks, before=None):
         except DriverError as exc:
             return samples, exc
         if driver.state is DriverState.ENABLED:
-            await driver.write(0.3 * math.sin(i / 7), 0.2 * math.cos(i / 5))
+            try:
+                await driver.write(0.3 * math.sin(i / 7), 0.2 * math.cos(i / 5))
+            except DriverError as exc:
+                return samples, exc
     return samples, None
 
 
