@@ -7,9 +7,13 @@ estimate from the last two (drivers/report_buffer.py: the read phase is re-acqui
 lost, late or corrupted report); `sample_timeout_periods` periods without a new report is a lost
 link (FAULT). enable() and safe_stop() send their request and return; the answer is checked as
 it comes (a missing Enable ack faults at a later read, a Disable the board's reports contradict
-is sent again, and the board's watchdog stops the crane whatever the host does). With a board
-that has no clock of its own (the emulator's step mode) read() polls it, which advances it one
-period. docs/wire_protocol.md says why not poll-on-demand.
+is sent again, and the board's watchdog stops the crane whatever the host does). reset_fault()
+on a link whose device hung up opens the device again at once and runs the handshake
+(Hello/Info, Disable, a first report) as a task on the driver's event loop: the driver stays in
+FAULT until it succeeds, and enable() meanwhile is refused. With a board that has no clock of
+its own (the emulator's step mode) read() polls it, which advances it one period, and waits for
+that Poll's report, sending the Poll again each period none came. docs/wire_protocol.md says
+why not poll-on-demand.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import serial_asyncio_fast
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import Driver, DriverState, Sample, Status
 from antiswing.drivers.report_buffer import Received, ReportBuffer
-from antiswing.errors import ConfigError, DriverError, ProtocolError
+from antiswing.errors import ConfigError, ConflictError, DriverError, ProtocolError
 from antiswing.sim.params import CraneConfig, default_config
 from antiswing.sim.sensors import encoder_resolutions
 
@@ -70,14 +74,17 @@ class _BoardLink(asyncio.Protocol):
         self.closed = asyncio.get_running_loop().create_future()
 
     def data_received(self, data: bytes) -> None:
+        if self.driver._link is not self:   # a link replaced by a re-open: nothing of it counts
+            return
         for frame in self.driver.decoder.feed(data):
             self.driver._dispatch(frame)
 
     def connection_lost(self, exc: Exception | None) -> None:
         if not self.closed.done():
             self.closed.set_result(None)
-        self.driver._lose(f"driver serial: link to {self.driver.device} lost: "
-                          f"{exc or 'the device closed the link'}")
+        if self.driver._link is self:
+            self.driver._lose(f"driver serial: link to {self.driver.device} lost: "
+                              f"{exc or 'the device closed the link'}")
 
 
 @dataclasses.dataclass
@@ -119,6 +126,9 @@ class SerialDriver(Driver):
         self.nacks = 0
         self.read_waits = 0      # reads that waited for a report (polls; a first report)
         self.disable_resent = 0  # Disables sent again: the board's reports still showed it on
+        self.polls_resent = 0    # Polls to a stepping board sent again: no report came
+        self.reopens = self.reopen_failures = 0   # re-opens after a hang-up started, failed
+        self._reopening: asyncio.Task | None = None
         # every Command sent, as (seq, dac_x, dac_gamma): to audit what the board applied
         self.sent_commands: collections.deque = collections.deque(maxlen=SENT_LOG)
         self._reset_link()
@@ -138,22 +148,29 @@ class SerialDriver(Driver):
 
     # --- link ----------------------------------------------------------------------------------
     async def _open(self) -> None:
-        self._reset_link()
-        self.decoder = wire.Decoder(in_order=True)
-        try:
-            self._writer, self._link = await serial_asyncio_fast.create_serial_connection(
-                asyncio.get_running_loop(), lambda: _BoardLink(self), self.device,
-                baudrate=self.baudrate, exclusive=True)
-            # whatever the board sent while nobody listened is stale
-            self._writer.serial.reset_input_buffer()
-        except (serial.SerialException, OSError, ValueError) as exc:
-            raise DriverError(f"driver serial: cannot open {self.device}: "
-                              f"{_open_failure(exc)}") from exc
+        await self._connect()
         try:
             await self._handshake()
         except DriverError:
             await self._close()
             raise
+
+    async def _connect(self) -> None:
+        """Open the device; waits for the OS, never for the board (so a tick may call it)."""
+        self._reset_link()
+        self.decoder = wire.Decoder(in_order=True)
+        try:
+            # pyserial opens with O_NONBLOCK, so this does not wait for a carrier or a board;
+            # done here rather than in create_serial_connection's executor thread, so that
+            # opening does not suspend the caller (connection_for_serial has no await)
+            port = serial.serial_for_url(self.device, baudrate=self.baudrate, exclusive=True)
+            self._writer, self._link = await serial_asyncio_fast.connection_for_serial(
+                asyncio.get_running_loop(), lambda: _BoardLink(self), port)
+            # whatever the board sent while nobody listened is stale
+            port.reset_input_buffer()
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DriverError(f"driver serial: cannot open {self.device}: "
+                              f"{_open_failure(exc)}") from exc
 
     async def _handshake(self) -> None:
         """Identify the board, take its period and encoder decoding, leave it disabled."""
@@ -234,13 +251,16 @@ class SerialDriver(Driver):
             self.disable_resent += 1
             self._send_disable()
 
-    def _send(self, message: wire.Message) -> int:
+    def _check_link(self) -> None:
         if self._lost:
             raise DriverError(self._lost)
         if self._writer is None:
             raise DriverError(f"driver serial: the link to {self.device} is closed")
-        if self._writer.is_closing():   # closed under us: a write failed (connection_lost next)
+        if self._writer.is_closing():   # closed under us (a hang-up; connection_lost next)
             raise DriverError(f"driver serial: link to {self.device} lost: the device failed")
+
+    def _send(self, message: wire.Message) -> int:
+        self._check_link()
         seq = next(self._seq) % 256
         self._writer.write(wire.encode(message, seq))
         return seq
@@ -291,28 +311,88 @@ class SerialDriver(Driver):
         """Send Disable and return: the tick never waits for its Ack (a Disable the reports
         contradict is sent again; the board's watchdog stops the crane in any case)."""
         self._armed_after = self._enabling = None
+        if self._reopening is not None:
+            return   # the re-open's handshake sends a Disable: the amplifiers are off on opening
         if self._lost or self._writer is None or self._writer.is_closing():
             return   # nothing to send it on: the board's own watchdog stops the crane
         self._send_disable()
 
+    async def enable(self) -> None:
+        if self._reopening is not None:
+            raise ConflictError(f"driver serial: cannot enable: the board link to {self.device} "
+                                "is being re-opened; enable again once the driver is disabled "
+                                "(no longer in fault)")
+        await super().enable()
+
+    async def close(self) -> None:
+        await self._stop_reopening()
+        await super().close()
+
     async def reset_fault(self) -> None:
-        """Leave FAULT. A link that is still open (a board that went silent, a watchdog that
-        tripped) is kept and nothing waits for the board: a Hello restarts the board's view of
-        the host's sequence, and the next read faults again if the board is still silent. A
-        link that was lost is reopened (Driver.reset_fault)."""
-        if self.state is not DriverState.FAULT:
+        """Leave FAULT without waiting for the board (it is called from a tick). A link that is
+        still open (a board that went silent, a watchdog that tripped) is kept: a Hello
+        restarts the board's view of the host's sequence, and the next read faults again if the
+        board is still silent. A link that was lost is dropped and the device opened again at
+        once (DriverError now if it cannot be: a device that is gone); the handshake runs in
+        the background (`reopening`): FAULT until the board has answered, then OPEN; FAULT with
+        the reason if it does not answer. A second call while it runs changes nothing."""
+        if self.state is not DriverState.FAULT or self._reopening is not None:
             return
-        if self._lost or self._writer is None or self._writer.is_closing():
-            await super().reset_fault()
+        if not (self._lost or self._writer is None or self._writer.is_closing()):
+            self.decoder.restart()
+            self._post(wire.Hello())
+            self._state, self.fault_reason = DriverState.OPEN, ""
             return
-        self.decoder.restart()
-        self._post(wire.Hello())
-        self._state, self.fault_reason = DriverState.OPEN, ""
+        self.reopens += 1
+        self._drop_link()
+        try:
+            await self._connect()
+        except DriverError as exc:
+            self._reopen_failed(exc)
+            raise
+        self._reopening = asyncio.get_running_loop().create_task(
+            self._reopen(), name=f"re-open {self.device}")
+
+    @property
+    def reopening(self) -> bool:
+        """A re-open after a hang-up is under way (the driver is in FAULT meanwhile)."""
+        return self._reopening is not None
+
+    def _drop_link(self) -> None:
+        """Let go of a lost link without waiting for it: its callbacks no longer count."""
+        if self._writer is not None:
+            self._writer.close()
+        self._fail_pending("the link was dropped to re-open it")
+        self._writer = self._link = None
+
+    async def _reopen(self) -> None:
+        try:
+            await self._handshake()
+        except (DriverError, OSError) as exc:
+            await self._close()
+            self._reopen_failed(exc)
+        else:
+            self._state, self.fault_reason = DriverState.OPEN, ""
+            log.info("driver serial: link to %s re-opened", self.device)
+        finally:
+            self._reopening = None
+
+    def _reopen_failed(self, exc: Exception) -> None:
+        self.reopen_failures += 1
+        self.fault_reason = f"driver serial: re-opening the link failed: {exc}"
+        log.warning("%s", self.fault_reason)
+
+    async def _stop_reopening(self) -> None:
+        task = self._reopening
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+            self._reopening = None
 
     # --- I/O -------------------------------------------------------------------------------------
     async def _read(self) -> Sample:
-        if self._lost:
-            raise DriverError(self._lost)
+        self._check_link()   # a hang-up is seen by the read, not by the write after it
         self._check_enable()
         if not self.info.flags & wire.INFO_PACED:
             return await self._polled_sample()
@@ -333,11 +413,15 @@ class SerialDriver(Driver):
         return self._sample(t, counts, self.buffer.newest.report.status, Status.ESTIMATED)
 
     async def _polled_sample(self) -> Sample:
-        """A board without a clock: each Poll advances it one period and answers a report."""
+        """A board without a clock: each Poll advances it one period and answers a report. Its
+        time is the host's polls, so the read waits for the answer to its own Poll (a report
+        that came before it answers an older one), sending the Poll again each period none
+        came: the Poll or its report was lost on the way (a report lost costs the board one
+        extra period; the time in the samples shows it)."""
+        before = self.buffer.received
         self._send(wire.Poll())
-        if not self.buffer.has_new():
-            self.read_waits += 1
-            await self._wait_for_report()
+        self.read_waits += 1
+        await self._wait_for_report(after=before, resend=wire.Poll())
         if self._lost:
             raise DriverError(self._lost)
         return self._report_sample(self.buffer.take(asyncio.get_running_loop().time(),
@@ -368,24 +452,34 @@ class SerialDriver(Driver):
         for _ in range(3):   # the task's own turn comes first, the transport's callback next
             try:
                 pending = self._writer.serial.in_waiting
-            except (serial.SerialException, OSError, AttributeError):
-                return   # a link going down: connection_lost says why
+            except (serial.SerialException, OSError, AttributeError, TypeError):
+                # a link going down (the transport closes the port in an executor before it
+                # calls connection_lost: fd None, a TypeError): connection_lost says why
+                return
             if self.buffer.has_new() or not pending:
                 return
             await asyncio.sleep(0)
 
-    async def _wait_for_report(self) -> None:
-        """Until a report not returned yet is here: at opening and for a stepping board."""
+    async def _wait_for_report(self, after: int = 0,
+                               resend: wire.Message | None = None) -> None:
+        """Until a report numbered above `after` is here (at opening, and for a stepping
+        board), sending `resend` again each period none came; FAULT past the time-out."""
         timeout = self.sample_timeout_periods * self.period_s
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
-        while not self.buffer.has_new() and not self._lost:
+        while self.buffer.received <= after and not self._lost:
+            left = deadline - loop.time()
+            if left <= 0:
+                raise DriverError(f"driver serial: no report from the board on {self.device} "
+                                  f"within {timeout * 1000:g} ms (link lost?)")
             self._report_event.clear()
             try:
-                await asyncio.wait_for(self._report_event.wait(), deadline - loop.time())
+                await asyncio.wait_for(self._report_event.wait(),
+                                       left if resend is None else min(left, self.period_s))
             except asyncio.TimeoutError:
-                raise DriverError(f"driver serial: no report from the board on {self.device} "
-                                  f"within {timeout * 1000:g} ms (link lost?)") from None
+                if resend is not None and loop.time() < deadline:
+                    self.polls_resent += 1
+                    self._send(resend)
 
     def _report_sample(self, got: Received) -> Sample:
         self._check_board(got)
@@ -446,5 +540,7 @@ class SerialDriver(Driver):
         return {**self.decoder.stats(), "nacks": self.nacks, "read_waits": self.read_waits,
                 "read_behind": self.buffer.behind, "read_estimated": self.buffer.estimated,
                 "reports_stale": self.buffer.stale, "disable_resent": self.disable_resent,
+                "polls_resent": self.polls_resent, "reopens": self.reopens,
+                "reopen_failures": self.reopen_failures,
                 "board_rx_errors": board.rx_errors if board else None,
                 "board_status": board.status if board else None}

@@ -15,7 +15,7 @@ from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.fault_proxy import FaultProxy
 from antiswing.drivers.serial import SerialDriver
-from antiswing.errors import DriverError
+from antiswing.errors import ConflictError, DriverError, SafetyError
 from antiswing.sim.params import default_config
 
 P = 0.01
@@ -55,8 +55,28 @@ async def ticking(driver, ticks, before=None):
         except DriverError as exc:
             return samples, exc
         if driver.state is DriverState.ENABLED:
-            await driver.write(0.3 * math.sin(i / 7), 0.2 * math.cos(i / 5))
+            try:
+                await driver.write(0.3 * math.sin(i / 7), 0.2 * math.cos(i / 5))
+            except DriverError as exc:
+                return samples, exc
     return samples, None
+
+
+@contextlib.contextmanager
+def replugging_board(tmp_path, **emulator):
+    """Emulator, proxy, and the stable path the host opens (proxy.hang_up() replugs it)."""
+    with BoardEmulator(paced=True, **emulator) as board, \
+            FaultProxy(board.device, seed=1, link=tmp_path / "ttyBOARD") as proxy:
+        yield board, proxy
+
+
+async def until_reopened(driver, polls=500):
+    """Let the event loop run the driver's background re-open to its end (bounded)."""
+    for _ in range(polls):
+        if not driver.reopening:
+            return
+        await asyncio.sleep(0.01)
+    raise AssertionError("the re-open never ended")
 
 
 def runs_without_suspending(coro):
@@ -269,3 +289,164 @@ def test_the_daemon_publishes_the_fault_within_the_ticks_of_three_periods_and_ke
     assert service.loop.missed_ticks < 20
     assert driver.fault_reason.startswith("driver serial: no report")
     assert service.status()["driver"]["fault"] == driver.fault_reason
+
+
+def test_a_board_that_hung_up_and_came_back_silent_is_reopened_without_the_tick_waiting(tmp_path):
+    with replugging_board(tmp_path) as (board, proxy):
+        async def scenario():
+            driver = await connected(proxy, sample_timeout_periods=3)
+            await ticking(driver, 20)
+            proxy.to_host.silent = proxy.to_board.silent = True
+            proxy.hang_up()                     # unplugged; back at once, but silent
+            _, error = await ticking(driver, 10)
+            lost = driver.fault_reason
+            # before the fix: Hello/Info awaited in the call, 250 ms, and then a first report
+            reset_at_once = runs_without_suspending(driver.reset_fault())
+            during = driver.state, driver.reopening, driver.fault_reason
+            try:
+                await driver.enable()
+                refused = None
+            except ConflictError as exc:
+                refused = exc
+            again_at_once = runs_without_suspending(driver.reset_fault())   # one re-open only
+            await until_reopened(driver)
+            failed = driver.state, driver.fault_reason, driver.link_stats()
+            proxy.to_host.silent = proxy.to_board.silent = False
+            await driver.reset_fault()
+            await until_reopened(driver)
+            reopened = driver.state
+            await driver.enable()
+            _, error_after = await ticking(driver, 20)
+            running, stats = board.snapshot(), driver.link_stats()
+            await driver.close()
+            return (error, lost, reset_at_once, during, refused, again_at_once, failed, reopened,
+                    error_after, running, stats)
+
+        (error, lost, reset_at_once, during, refused, again_at_once, failed, reopened,
+         error_after, running, stats) = asyncio.run(scenario())
+    assert isinstance(error, DriverError) and "lost" in lost
+    assert reset_at_once and again_at_once
+    assert during == (DriverState.FAULT, True, lost)      # FAULT, reason kept, until it is up
+    assert refused is not None and "being re-opened" in str(refused)
+    state, reason, failed_stats = failed
+    assert state is DriverState.FAULT and "no interface board answers" in reason
+    assert failed_stats["reopens"] == 1 and failed_stats["reopen_failures"] == 1
+    assert reopened is DriverState.OPEN and stats["reopens"] == 2
+    assert error_after is None and running.enabled and not running.watchdog_tripped
+
+
+def test_a_close_during_a_reopen_ends_it_and_closes_the_link(tmp_path):
+    with replugging_board(tmp_path) as (board, proxy):
+        async def scenario():
+            driver = await connected(proxy)
+            proxy.to_host.silent = proxy.to_board.silent = True
+            proxy.hang_up()
+            await ticking(driver, 3)
+            await driver.reset_fault()
+            await asyncio.sleep(0.02)           # the re-open is waiting for the board
+            await driver.close()
+            return driver.state, driver.reopening
+
+        state, reopening = asyncio.run(scenario())
+    assert state is DriverState.CLOSED and not reopening
+
+
+async def operator_recovers(service, attempts):
+    """POST /api/reset then /api/driver/enable, as an operator would, until the drives are on
+    or `attempts` ran out: (the answer, or None, and the refusals on the way)."""
+    refusals = []
+    for _ in range(attempts):
+        try:
+            await service.call(service.cmd_reset)
+            return await service.call(service.cmd_enable), refusals
+        except (ConflictError, SafetyError) as exc:
+            refusals.append(str(exc))
+        await asyncio.sleep(0.01)
+    return None, refusals
+
+
+def test_the_daemon_keeps_beating_while_a_hung_up_board_is_reopened(tmp_path):
+    from antiswing.daemon.service import CraneService
+
+    with replugging_board(tmp_path) as (board, proxy):
+        driver = SerialDriver(default_config(), device=proxy.device, **PATIENT)
+        service = CraneService(driver, default_config(), tmp_path, clock=RealClock())
+        frames, publish = [], service.telemetry.publish
+        service.telemetry.publish = lambda frame: (frames.append(
+            (driver.reopening, frame["flags"], frame["mode"])), publish(frame))
+
+        async def scenario():
+            task = asyncio.create_task(service.run(max_ticks=200))
+            while service.loop.tick < 5:
+                await asyncio.sleep(0.001)
+            await service.call(service.cmd_enable)
+            proxy.to_host.silent = proxy.to_board.silent = True
+            proxy.hang_up()
+            while driver.state is not DriverState.FAULT:
+                await asyncio.sleep(0.001)
+            _, refused = await operator_recovers(service, 1)   # starts the re-open
+            await until_reopened(driver)
+            failed = driver.fault_reason
+            proxy.to_host.silent = proxy.to_board.silent = False
+            enabled, _ = await operator_recovers(service, 100)
+            since = len(frames)
+            await task
+            return refused, failed, enabled, frames[since:]
+
+        refused, failed, enabled, after = asyncio.run(scenario())
+    assert any("being re-opened" in refusal for refusal in refused), refused
+    assert "no interface board answers" in failed
+    # the handshake's 250 ms ran while the loop kept publishing its fault frames (before the
+    # fix, the tick that re-opened waited for it: no frame at all until it failed)
+    assert sum(reopening and flags & Status.FAULT for reopening, flags, _ in frames) >= 10
+    assert enabled == {"driver": "enabled"} and any(mode == "hold" for _, _, mode in after)
+
+
+@pytest.mark.parametrize("direction", ["to_board", "to_host"])
+def test_a_stepping_board_whose_poll_or_report_is_lost_is_polled_again(direction):
+    with BoardEmulator(paced=False) as board, FaultProxy(board.device, seed=1) as proxy:
+        async def scenario():
+            driver = SerialDriver(default_config(), device=proxy.device, watchdog_ms=1000,
+                                  sample_timeout_periods=20)
+            await driver.open()
+            before = [await driver.read() for _ in range(3)]
+            setattr(getattr(proxy, direction), "drop_next", 1)   # the next Poll, or its Report
+            after = [await driver.read() for _ in range(3)]
+            stats = driver.link_stats()
+            await driver.close()
+            return before, after, stats
+
+        before, after, stats = asyncio.run(scenario())
+    assert stats["polls_resent"] >= 1            # before: no report within the time-out: FAULT
+    samples = before + after
+    steps = [round((b.t - a.t) / P) for a, b in zip(samples, samples[1:])]
+    # a lost Report's Poll did step the board: its time jumps one period there, and only there;
+    # every later read is the answer to its own Poll again (one step each)
+    assert all(step >= 1 for step in steps) and steps[-2:] == [1, 1]
+    # (a Poll sent again because the machine was slow, not lost, steps the board one more)
+    assert sum(steps) - len(steps) == stats["polls_resent"] - (direction == "to_board")
+
+
+def test_a_device_that_is_gone_fails_the_reset_at_once_and_keeps_the_fault():
+    board = BoardEmulator(paced=True)
+    board.start()
+    try:
+        async def scenario():
+            driver = await connected(board, sample_timeout_periods=3)
+            board.kill()                        # its pty vanishes: nothing to open again
+            _, error = await ticking(driver, 10)
+            coro = driver.reset_fault()
+            at_once = runs_without_suspending(coro)
+            try:
+                await driver.reset_fault()
+                refused = None
+            except DriverError as exc:
+                refused = exc
+            return error, at_once, refused, driver.state, driver.reopening, driver.fault_reason
+
+        error, at_once, refused, state, reopening, reason = asyncio.run(scenario())
+    finally:
+        board.stop()
+    assert isinstance(error, DriverError) and at_once
+    assert refused is not None and "cannot open" in str(refused)
+    assert state is DriverState.FAULT and not reopening and "re-opening the link failed" in reason
