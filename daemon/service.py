@@ -69,6 +69,7 @@ class CraneService:
         self.last_reference: Reference | None = None
         self.seq = 0
         self.realtime = False   # set by the control thread when it got SCHED_FIFO
+        self._driver_reopens = False   # the driver was left re-opening its link by a reset
 
     # --- running -----------------------------------------------------------------------------
     async def run(self, max_ticks: int | None = None) -> None:
@@ -285,6 +286,12 @@ class CraneService:
         was, fault = self.safety.describe(), self.fault
         if fault is not None or self.driver.state is DriverState.FAULT:
             await self._reopen_driver()
+            if self.driver.state is DriverState.FAULT:
+                # a serial link that hung up is re-opened in the background: the fault stays
+                # until the board has answered; a reset after that finds the driver open
+                raise ConflictError("cannot reset yet: the board link is being re-opened "
+                                    f"({self.driver.fault_reason}); POST /api/reset again "
+                                    "in a moment")
             self.fault = None
             log.warning("fault cleared by reset: the driver is open again (%s)",
                         (fault or {}).get("reason") or self.driver.name)
@@ -296,6 +303,10 @@ class CraneService:
     async def _reopen_driver(self) -> None:
         if self.driver.state is DriverState.FAULT:
             await self.driver.reset_fault()
+            # still in FAULT: the driver re-opens its link itself, in the background
+            self._driver_reopens = self.driver.state is DriverState.FAULT
+        elif self._driver_reopens:
+            self._driver_reopens = False   # that re-open is done: the driver is fresh
         else:   # an exception in the tick: the driver's own state is not to be trusted either
             await self.driver.close()
             await self.driver.open()
