@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from bench_workbench import best_of  # bench/ is the script's directory
 
+from antiswing.config import config_from_dict, default_config
 from antiswing.ident import calibrate, synth, workbench
-from antiswing.sim.params import config_from_dict, default_config
 
 SECONDS = 60.0
 REPEATS = 2

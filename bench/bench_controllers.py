@@ -11,10 +11,10 @@ import timeit
 
 import numpy as np
 
-from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
-from antiswing.daemon.damping import companion_roots, dominant, naive_damping_map, \
+from antiswing.config import paper_config
+from antiswing.control.damping import companion_roots, dominant, naive_damping_map, \
     pade_coefficients
-from antiswing.sim.params import paper_config
+from antiswing.control.laws import CONTROLLER_NAMES, make_controller
 
 
 def batched_map(ks, taus):

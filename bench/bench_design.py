@@ -39,9 +39,9 @@ def serve(args) -> None:
     import uvicorn
 
     from antiswing.commands.daemon import WEB_NICE
+    from antiswing.config import default_config
     from antiswing.daemon.lease import load_or_create_token
     from antiswing.daemon.server import WS_IMPL, build, make_service
-    from antiswing.sim.params import default_config
 
     try:   # the web side's priority, as `antiswing daemon` asks for it
         os.setpriority(os.PRIO_PROCESS, 0, WEB_NICE)
@@ -59,7 +59,7 @@ def serve(args) -> None:
 
 
 # The laws of the grid: each PUT designs its swing law for the tracking PD it names (the damping
-# search of daemon/damping.py: a few seconds for delay and delay2, a tenth for swing_pd).
+# search of control/damping.py: a few seconds for delay and delay2, a tenth for swing_pd).
 LAWS = ({"name": "pd", "params": {}}, {"name": "swing_pd", "params": {}},
         {"name": "delay", "params": {}}, {"name": "delay2", "params": {}},
         {"name": "swing_pd", "params": {"friction_compensation": True}})

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from antiswing.sim import layout as ix
-from antiswing.sim.params import default_config
-from antiswing.sim.recording import (REQUIRED_COLUMNS, RecordingWriter, read_recording,
+from antiswing.config import default_config
+from antiswing.recording import (REQUIRED_COLUMNS, RecordingWriter, read_recording,
                                      write_recording)
+from antiswing.sim import layout as ix
 from antiswing.sim.sensors import Sensors
 
 ROWS = 60 * 100

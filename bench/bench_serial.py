@@ -27,12 +27,12 @@ import time
 
 import numpy as np
 
+from antiswing.config import default_config
 from antiswing.daemon.loop import RealClock
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.base import Status
 from antiswing.drivers.serial import SerialDriver
 from antiswing.drivers.sim import SimDriver
-from antiswing.sim.params import default_config
 
 PERIOD = 0.01
 

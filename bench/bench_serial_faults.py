@@ -32,15 +32,15 @@ from pathlib import Path
 
 import numpy as np
 
+from antiswing.config import default_config
 from antiswing.daemon.control_thread import ControlThread
 from antiswing.daemon.loop import RealClock
 from antiswing.daemon.service import CraneService
+from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.fault_proxy import ProxyProcess
 from antiswing.drivers.serial import SerialDriver
-from antiswing.drivers import protocol as wire
-from antiswing.sim.params import default_config
 from bench_serial import board_emulator   # this script's folder is on sys.path
 
 PERIOD = 0.01

@@ -14,9 +14,9 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from antiswing.config import default_config
 from antiswing.sim import layout as ix
 from antiswing.sim.integrator import derivative
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import CONTROL_DT, simulate, simulate_batch
 
 SECONDS = 20.0

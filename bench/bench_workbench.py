@@ -15,11 +15,11 @@ import time
 
 import numpy as np
 
+from antiswing.config import default_config
 from antiswing.ident import friction_ls, synth, workbench
 from antiswing.ident.predict import restart_states
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import get, make_spec
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import simulate
 
 SECONDS = 60.0

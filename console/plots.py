@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from antiswing.sim.recording import Recording, read_recording
+from antiswing.recording import Recording, read_recording
 
 DEG = 180.0 / math.pi
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")

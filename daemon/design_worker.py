@@ -20,10 +20,10 @@ import atexit
 import concurrent.futures
 from typing import Any
 
-from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
+from antiswing.config import CraneConfig
+from antiswing.control.laws import CONTROLLER_NAMES, make_controller
 from antiswing.daemon.workers import Worker
 from antiswing.errors import DriverError, InputError
-from antiswing.sim.params import CraneConfig
 
 # The daemon holds, decelerates and jogs through the controller's position feedback: the
 # feed-forward law `none` has none (under friction compensation a "held" jib kept slewing), so

@@ -35,7 +35,7 @@ class Hold:
 
 
 class Maneuver:
-    """Follow one point-to-point profile per axis (daemon.trajectory.BangBang, starting at t = 0);
+    """Follow one point-to-point profile per axis (control.trajectory.BangBang, starting at t = 0);
     finished `settle_s` after the slower axis arrives, so the recording holds the residual swing."""
 
     def __init__(self, kind: str, x, gamma, settle_s: float = 0.0) -> None:

@@ -13,11 +13,11 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from antiswing.daemon import trajectory
+from antiswing.config import CraneConfig
+from antiswing.control import trajectory
 from antiswing.daemon.motion import Excitation, Maneuver
 from antiswing.daemon.safety import Safety
 from antiswing.errors import InfeasibleError, InputError
-from antiswing.sim.params import CraneConfig
 
 # The paper's maneuvers (43)-(44) in swing periods T: (Δt, tf) per axis.
 PAPER_TIMING = {"x": (0.5, 1.0), "gamma": (0.5, 2.0)}

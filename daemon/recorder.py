@@ -1,7 +1,7 @@
 """Recordings of the daemon's runs: rows queued by the tick, written by a thread off the beat.
 
 The tick only appends a dict to a queue (a few hundred nanoseconds); a writer thread drains it
-every `drain_s` through sim.recording.RecordingWriter, which hands each row to the OS at once
+every `drain_s` through antiswing.recording.RecordingWriter, which hands each row to the OS at once
 and fsyncs at least every half second. A SIGKILL therefore loses at most the last drain period.
 """
 
@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
+from antiswing.config import CraneConfig
 from antiswing.errors import InputError, RecordingError
 from antiswing.files import file_kind
-from antiswing.sim.params import CraneConfig
-from antiswing.sim.recording import (RecordingWriter, read_recording, read_sidecar_document,
+from antiswing.recording import (RecordingWriter, read_recording, read_sidecar_document,
                                      sidecar_path)
 
 log = logging.getLogger("antiswing.daemon.recorder")

@@ -14,9 +14,9 @@ import threading
 import time
 from typing import Any, Mapping
 
+from antiswing.config import CraneConfig
 from antiswing.daemon.recorder import Recorder
 from antiswing.errors import AntiswingError
-from antiswing.sim.params import CraneConfig
 
 log = logging.getLogger("antiswing.daemon.runs")
 _IDS = itertools.count(1)

@@ -32,10 +32,10 @@ import time
 
 import numpy as np
 
-from antiswing.daemon.controllers import Differentiator
+from antiswing.config import CraneConfig, Limits
+from antiswing.control.laws import Differentiator
 from antiswing.drivers.base import Sample
 from antiswing.errors import ConflictError, InfeasibleError, SafetyError
-from antiswing.sim.params import CraneConfig, Limits
 
 # A protective stop decelerates at this fraction of the drive's authority (Km · V_limit): the
 # rest of the voltage is left to the feedback that makes the crane follow the ramp.

@@ -103,7 +103,7 @@ ParamValue = Union[Annotated[float, Field(allow_inf_nan=False)], bool,
 
 
 class ControllerBody(Body):
-    """A controller of daemon/controllers.py by name, with its parameters (docs/controllers.md)."""
+    """A controller of control/laws.py by name, with its parameters (docs/controllers.md)."""
 
     name: Annotated[str, Field(min_length=1, max_length=40)]
     params: dict[Annotated[str, Field(max_length=40)], ParamValue] = Field(

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import uvicorn
 
+from antiswing.config import CraneConfig
 from antiswing.daemon import analysis
 from antiswing.daemon.app import create_app
 from antiswing.daemon.control_thread import ControlThread
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.base import driver_class
 from antiswing.errors import AntiswingError, DriverError
-from antiswing.sim.params import CraneConfig
 
 # uvicorn's sans-I/O WebSocket protocol on the `websockets` library (the legacy one is deprecated).
 WS_IMPL = "websockets-sansio"

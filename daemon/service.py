@@ -24,19 +24,19 @@ from pathlib import Path
 from typing import Any, Callable
 
 from antiswing import __version__
+from antiswing.config import CraneConfig
+from antiswing.control.laws import make_controller
 from antiswing.daemon import design_worker, planning
-from antiswing.daemon.controllers import make_controller
 from antiswing.daemon.design_worker import DAEMON_CONTROLLERS
 from antiswing.daemon.loop import PERIOD_S, ControlLoop
 from antiswing.daemon.motion import Decelerate, Hold, Jog, Reference
 from antiswing.daemon.recorder import Recorder
 from antiswing.daemon.runs import RunBook
-from antiswing.jsonready import json_ready
 from antiswing.daemon.safety import Safety, StopKind
 from antiswing.daemon.telemetry import TelemetryHub
 from antiswing.drivers.base import Driver, DriverState, Sample, Status
 from antiswing.errors import ConflictError, DriverError, InputError
-from antiswing.sim.params import CraneConfig
+from antiswing.jsonready import json_ready
 
 log = logging.getLogger("antiswing.daemon")
 

@@ -13,10 +13,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from antiswing.config import default_config
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.model import load_position
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import as_inputs, simulate
 
 

@@ -22,11 +22,11 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.config import CraneConfig, default_config
 from antiswing.drivers import protocol as wire
 from antiswing.errors import DriverError, InputError
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec
-from antiswing.sim.params import CraneConfig, default_config
 from antiswing.sim.plant import CONTROL_DT, Plant
 from antiswing.sim.sensors import CHANNELS, Sensors
 

@@ -26,11 +26,11 @@ import os
 import serial
 import serial_asyncio_fast
 
+from antiswing.config import CraneConfig, default_config
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import Driver, DriverState, Sample, Status
 from antiswing.drivers.report_buffer import Received, ReportBuffer
 from antiswing.errors import ConfigError, DriverError, ProtocolError
-from antiswing.sim.params import CraneConfig, default_config
 from antiswing.sim.sensors import encoder_resolutions
 
 log = logging.getLogger("antiswing.drivers.serial")

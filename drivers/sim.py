@@ -17,12 +17,12 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.config import CraneConfig, default_config
 from antiswing.drivers.base import Driver, Sample, Status
 from antiswing.errors import DriverError, SimulationError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec
-from antiswing.sim.params import CraneConfig, default_config
 from antiswing.sim.plant import CONTROL_DT, Plant
 
 

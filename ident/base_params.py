@@ -17,13 +17,13 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.config import CraneConfig, config_from_dict
 from antiswing.errors import IdentificationError
 from antiswing.ident.friction_ls import DEFAULT_ZERO_BAND, regression
 from antiswing.ident.predict import STANDSTILL
 from antiswing.ident.series import CHANNELS, Series
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import get, make_spec
-from antiswing.sim.params import CraneConfig, config_from_dict
 from antiswing.sim.sensors import encoder_resolutions
 
 AXES = ("x", "gamma")

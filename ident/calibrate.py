@@ -17,6 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.config import CraneConfig
 from antiswing.errors import IdentificationError
 from antiswing.ident.base_params import (NOT_FITTED, BaseFree, BaseParam, base_params,
                                          consistent_with_start, direction_notes,
@@ -30,7 +31,6 @@ from antiswing.ident.predict import (DEFAULT_HORIZON_S, Windows, channel_dict, f
 from antiswing.ident.series import Series
 from antiswing.ident.workbench import Progress
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.params import CraneConfig
 
 # At most this many windows per recording, evenly spread: a minute of excitation at 1 s, and
 # the cost then stops growing with a recording's length.

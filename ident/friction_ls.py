@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from antiswing.config import CraneConfig, config_from_dict
 from antiswing.errors import IdentificationError
 from antiswing.ident.fitting import EDGE
 from antiswing.ident.residuals import equation_residuals
 from antiswing.ident.series import Series
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.params import CraneConfig, config_from_dict
 
 DEFAULT_ZERO_BAND = {"x": 0.01, "gamma": 0.02}  # m/s, rad/s: well above differencing noise
 PARAMS = ("viscous_pos_vs", "viscous_neg_vs", "coulomb_pos_v", "coulomb_neg_v")

@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 from scipy.signal import savgol_filter
 
+from antiswing.config import CraneConfig
 from antiswing.errors import ConfigError, IdentificationError, InputError
+from antiswing.recording import read_recording
 from antiswing.sim.effects import specs_from_config
-from antiswing.sim.params import CraneConfig
-from antiswing.sim.recording import read_recording
 
 CHANNELS = ("x", "gamma", "phi", "theta")
 INPUTS = ("u_x", "u_gamma")

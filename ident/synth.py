@@ -13,10 +13,10 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.config import CraneConfig
 from antiswing.ident.series import Series, from_columns
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec
-from antiswing.sim.params import CraneConfig
 from antiswing.sim.plant import CONTROL_DT, Plant
 from antiswing.sim.sensors import Sensors
 

@@ -7,9 +7,9 @@ from typing import Sequence
 
 import numpy as np
 
+from antiswing.config import CraneConfig
 from antiswing.sim import layout as ix
 from antiswing.sim.effects import EffectSpec, specs_from_config
-from antiswing.sim.params import CraneConfig
 
 
 @dataclasses.dataclass(frozen=True)

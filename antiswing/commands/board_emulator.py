@@ -9,8 +9,8 @@ import threading
 import time
 
 from antiswing.cli import UsageError, check_seed
+from antiswing.config import default_config, load_config
 from antiswing.sim.effects import parse_effects
-from antiswing.sim.params import default_config, load_config
 
 
 def register(subparsers) -> None:

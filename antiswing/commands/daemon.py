@@ -9,10 +9,10 @@ import signal
 import sys
 
 from antiswing.cli import UsageError
+from antiswing.config import default_config, load_config
 from antiswing.drivers.base import names as driver_names
 from antiswing.errors import DriverError
 from antiswing.sim.effects import parse_effects
-from antiswing.sim.params import default_config, load_config
 
 
 def register(subparsers) -> None:

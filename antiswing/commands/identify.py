@@ -28,9 +28,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from antiswing.config import load_config
     from antiswing.ident import friction_ls
     from antiswing.ident.series import load
-    from antiswing.sim.params import load_config
 
     if args.zero_band is not None and not (math.isfinite(args.zero_band) and args.zero_band > 0):
         raise UsageError(f"--zero-band must be a positive speed, got {args.zero_band}")

@@ -60,11 +60,11 @@ def _progress(message: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from antiswing.config import load_config
     from antiswing.errors import InputError
     from antiswing.ident import workbench
     from antiswing.ident.predict import DEFAULT_HORIZON_S
     from antiswing.ident.series import load
-    from antiswing.sim.params import load_config
 
     if args.action == "effects":
         return _effects(args)
@@ -163,10 +163,10 @@ def _effects(args) -> int:
 
 
 def _excite(args) -> int:
+    from antiswing.config import default_config, load_config
     from antiswing.ident import synth
+    from antiswing.recording import write_recording
     from antiswing.sim.effects import parse_effects
-    from antiswing.sim.params import default_config, load_config
-    from antiswing.sim.recording import write_recording
 
     if args.out is None:
         raise UsageError("model excite needs --out REC.csv")

@@ -12,10 +12,10 @@ from antiswing.cli import UsageError, print_json
 def run(args: argparse.Namespace, progress: Callable[[str], None]) -> int:
     """Calibrate the parameter file (--config, else the first recording's sidecar) on every
     recording given, jointly; write it to --out and print what was fitted and what not."""
+    from antiswing.config import load_config, save_config
     from antiswing.ident import calibrate
     from antiswing.ident.predict import DEFAULT_HORIZON_S
     from antiswing.ident.series import load
-    from antiswing.sim.params import load_config, save_config
 
     paths = [p for p in [args.recording, *args.more] if p is not None]
     if not paths:

@@ -43,7 +43,7 @@ class _Progress:
 
 def damping_results(out: Path, grid: int, progress) -> dict:
     from antiswing.commands.paper_figures import damping_map_figure
-    from antiswing.daemon.damping import damping_map, damping_ratio
+    from antiswing.control.damping import damping_map, damping_ratio
 
     results = {}
     for key, (controller, k_range, tau_range) in MAP_GRIDS.items():
@@ -68,8 +68,8 @@ def damping_results(out: Path, grid: int, progress) -> dict:
 
 def fuzzy_results(out: Path, v_limit: float, progress) -> tuple[list, dict]:
     from antiswing.commands.paper_figures import rule_table_figure, tuning_figure
-    from antiswing.daemon import linear_loop as ll
-    from antiswing.daemon.fuzzy_design import fuzzy_law, generate_rules, settling_times, \
+    from antiswing.control import linear_loop as ll
+    from antiswing.control.fuzzy_design import fuzzy_law, generate_rules, settling_times, \
         tune, tuning_scenarios
 
     progress("fuzzy rules: mapping the delay controller (Wang-Mendel, eq. 38)")
@@ -103,7 +103,7 @@ def fuzzy_results(out: Path, v_limit: float, progress) -> tuple[list, dict]:
 
 def maneuver_results(out: Path, config, tuned_params: dict, progress) -> dict:
     from antiswing.commands.paper_figures import maneuver_figure
-    from antiswing.daemon.maneuvers import MANEUVERS, run_maneuver
+    from antiswing.control.maneuvers import MANEUVERS, run_maneuver
 
     results = {}
     for name in MANEUVERS:
@@ -121,7 +121,7 @@ def maneuver_results(out: Path, config, tuned_params: dict, progress) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from antiswing.cli import UsageError
-    from antiswing.sim.params import paper_config
+    from antiswing.config import paper_config
 
     if args.grid < 5 or args.grid > 1000:
         raise UsageError(f"--grid must be between 5 and 1000, got {args.grid}")

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
 
-from antiswing.daemon.fuzzy import LABELS  # noqa: E402
+from antiswing.control.fuzzy import LABELS  # noqa: E402
 
 DPI = 80
 

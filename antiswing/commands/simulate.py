@@ -10,11 +10,11 @@ import numpy as np
 
 from antiswing import __version__
 from antiswing.cli import UsageError, check_seed
-from antiswing.daemon.controllers import CONTROLLER_NAMES
+from antiswing.config import config_from_dict, load_config
+from antiswing.control.laws import CONTROLLER_NAMES
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import parse_effects
-from antiswing.sim.params import config_from_dict, load_config
 
 MANEUVERS = ("translate", "rotate", "combined")
 
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.inputs is None:
         if args.config is None:
             raise UsageError("--maneuver needs --config P.json")
-        from antiswing.daemon.maneuvers import run_maneuver_command
+        from antiswing.control.maneuvers import run_maneuver_command
         return run_maneuver_command(args)
     if args.controller is not None or args.friction_compensation:
         raise UsageError("--controller and --friction-compensation go with --maneuver")
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def replay_command(args: argparse.Namespace) -> int:
-    from antiswing.sim.recording import read_inputs, write_recording
+    from antiswing.recording import read_inputs, write_recording
     from antiswing.sim.replay import replay
     from antiswing.sim.sensors import Sensors
 

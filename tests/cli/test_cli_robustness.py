@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from antiswing.cli import main
-from antiswing.sim.recording import read_recording, write_recording
+from antiswing.recording import read_recording, write_recording
 
 
 def cli(*args, warnings_are_errors=False):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from antiswing.cli import main
-from antiswing.sim.params import default_config, save_config
-from antiswing.sim.recording import read_recording
+from antiswing.config import default_config, save_config
+from antiswing.recording import read_recording
 
 
 @pytest.fixture

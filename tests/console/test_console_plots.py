@@ -10,7 +10,7 @@ import pytest
 from antiswing.console.plots import (MAX_POINTS, arrival_time, decimated, recording_from_csv,
                                      swing_summary, with_fallback)
 from antiswing.errors import RecordingError
-from antiswing.sim.recording import write_recording
+from antiswing.recording import write_recording
 
 OMEGA = 2 * math.pi / 1.9   # a swing period of the nominal 0.9 m cable
 

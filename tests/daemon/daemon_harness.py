@@ -8,12 +8,12 @@ import json
 
 import httpx
 
+from antiswing.config import default_config
 from antiswing.daemon import analysis
 from antiswing.daemon.app import create_app
 from antiswing.daemon.loop import FastClock
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.sim import SimDriver
-from antiswing.sim.params import default_config
 
 TOKEN = "test-token-0123456789abcdef"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}

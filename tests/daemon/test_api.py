@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from antiswing.sim.recording import read_recording
+from antiswing.recording import read_recording
 from daemon_harness import AUTH, TOKEN, api, frames, make_service, ticks, until
 
 PERIOD = 2 * math.pi * math.sqrt(0.9 / 9.81)   # swing period of the default 0.9 m cable
@@ -373,7 +373,7 @@ def test_identification_runs_under_pd_and_restores_the_chosen_controller(tmp_pat
 def test_a_recording_says_which_designed_gains_moved_the_crane(tmp_path):
     """The default delay law designs k_del, tau_del itself: the sidecar carries what ran, the
     same as GET /api/controller reported during the run, and what the damping design gives."""
-    from antiswing.daemon.damping import design_delay
+    from antiswing.control.damping import design_delay
 
     service = make_service(tmp_path)
 

@@ -71,9 +71,9 @@ def test_compare_friction_effects_and_refusals(tmp_path):
 # --- files in the data folder that are not sound recordings ----------------------------------
 
 def _good_recording(folder, name="good", seconds=8.0):
+    from antiswing.config import default_config
     from antiswing.ident import synth
-    from antiswing.sim.params import default_config
-    from antiswing.sim.recording import write_recording
+    from antiswing.recording import write_recording
 
     config = default_config()
     return write_recording(folder / f"{name}.csv", synth.generate(config, seconds=seconds,

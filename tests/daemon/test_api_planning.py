@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from antiswing.config import default_config
 from antiswing.daemon.motion import Decelerate, Excitation, Jog, Reference
 from antiswing.daemon.planning import plan_identification, plan_maneuver
 from antiswing.daemon.safety import Safety
 from antiswing.errors import InfeasibleError, InputError
-from antiswing.sim.params import default_config
 
 CONFIG = default_config()
 T = CONFIG.crane.swing_period_s

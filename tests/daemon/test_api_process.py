@@ -11,7 +11,7 @@ import httpx
 import pytest
 
 from antiswing.daemon.server import free_port
-from antiswing.sim.recording import read_recording
+from antiswing.recording import read_recording
 
 pytestmark = pytest.mark.integration
 

@@ -7,11 +7,11 @@ import pickle
 
 import pytest
 
+from antiswing.config import default_config
+from antiswing.control.damping import design_swing_pd
+from antiswing.control.laws import make_controller
 from antiswing.daemon import design_worker
-from antiswing.daemon.controllers import make_controller
-from antiswing.daemon.damping import design_swing_pd
 from antiswing.errors import DriverError, InputError
-from antiswing.sim.params import default_config
 from daemon_harness import AUTH, api, make_service
 
 CONFIG = default_config()

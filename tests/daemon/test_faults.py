@@ -8,11 +8,11 @@ import logging
 
 import pytest
 
+from antiswing.config import default_config
 from antiswing.daemon.logthrottle import LogThrottle
 from antiswing.daemon.loop import ControlLoop, FastClock
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.sim import SimDriver
-from antiswing.sim.params import default_config
 from daemon_harness import AUTH, api, frames, make_service, ticks, until
 
 HEAVY = default_config().replace_crane(load_mass_kg=10_000.0)

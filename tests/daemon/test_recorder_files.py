@@ -7,7 +7,7 @@ import pytest
 
 from antiswing.daemon.recorder import Recorder, check_name
 from antiswing.errors import InputError, RecordingError
-from antiswing.sim.recording import write_recording
+from antiswing.recording import write_recording
 
 
 @pytest.mark.parametrize("name", ["run\n", "run\r\n", "run\nevil", "\nrun", "../run", ".run",

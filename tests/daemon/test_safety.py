@@ -6,11 +6,11 @@ import math
 
 import pytest
 
+from antiswing.config import Limits
 from antiswing.daemon.safety import Safety, StopKind
 from antiswing.drivers.base import DriverState, Sample, Status
 from antiswing.errors import InfeasibleError, SafetyError
 from antiswing.sim import layout as ix
-from antiswing.sim.params import Limits
 from daemon_harness import AUTH, api, frames, make_service, running, ticks, until
 
 
@@ -256,7 +256,7 @@ def test_the_jib_has_its_stopping_distance_too():
 
 
 def test_stop_deceleration_comes_from_the_drive_authority():
-    from antiswing.sim.params import default_config
+    from antiswing.config import default_config
 
     config = default_config()
     crane = config.crane

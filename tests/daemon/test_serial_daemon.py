@@ -4,11 +4,11 @@ by the driver's polls, so the daemon's virtual clock paces it): the issue's PUT 
 
 import asyncio
 
+from antiswing.config import default_config
 from antiswing.daemon.loop import FastClock
 from antiswing.daemon.service import CraneService
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.serial import SerialDriver
-from antiswing.sim.params import default_config
 from daemon_harness import AUTH, api, frames, ticks
 
 PATIENT = {"sample_timeout_periods": 50, "reply_timeout_s": 2.0}

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from antiswing.cli import main
+from antiswing.config import default_config
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.emulator import BoardEmulator, BoardFirmware
 from antiswing.errors import InputError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import as_inputs, simulate
 from antiswing.sim.sensors import Sensors, encoder_resolutions
 

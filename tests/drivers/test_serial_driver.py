@@ -14,6 +14,7 @@ import tty
 import numpy as np
 import pytest
 
+from antiswing.config import default_config
 from antiswing.drivers import protocol as wire
 from antiswing.drivers.base import DriverState, Status, driver_class
 from antiswing.drivers.emulator import BoardEmulator
@@ -21,7 +22,6 @@ from antiswing.drivers.serial import SerialDriver
 from antiswing.errors import ConfigError, DriverError, ProtocolError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import as_inputs, simulate
 from antiswing.sim.sensors import encoder_resolutions
 

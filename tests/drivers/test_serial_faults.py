@@ -10,13 +10,13 @@ import time
 
 import pytest
 
+from antiswing.config import default_config
 from antiswing.daemon.loop import RealClock
 from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.emulator import BoardEmulator
 from antiswing.drivers.fault_proxy import FaultProxy
 from antiswing.drivers.serial import SerialDriver
 from antiswing.errors import DriverError
-from antiswing.sim.params import default_config
 
 P = 0.01
 # a shared machine stalls a test process now and then: where the test is not about the link's

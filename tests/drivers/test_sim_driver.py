@@ -5,13 +5,13 @@ import asyncio
 import numpy as np
 import pytest
 
+from antiswing.config import default_config
 from antiswing.drivers.base import DriverState, Status
 from antiswing.drivers.sim import SimDriver
 from antiswing.errors import DriverError
 from antiswing.sim import layout as ix
-from antiswing.sim.plant import as_inputs, simulate
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.params import default_config
+from antiswing.sim.plant import as_inputs, simulate
 from antiswing.sim.sensors import encoder_resolutions
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from antiswing.config import default_config
 from antiswing.ident import synth
-from antiswing.sim.params import default_config
 
 
 @pytest.fixture(scope="session")

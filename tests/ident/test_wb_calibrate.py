@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 
 from antiswing.cli import main
+from antiswing.config import config_from_dict, load_config, paper_config, save_config
 from antiswing.ident import calibrate, synth
 from antiswing.ident.base_params import BaseFree, base_params
 from antiswing.ident.series import from_columns, load
-from antiswing.sim.params import config_from_dict, load_config, paper_config, save_config
-from antiswing.sim.recording import write_recording
+from antiswing.recording import write_recording
 
 REAL = Path(__file__).resolve().parents[1] / "data" / "real-itb"
 UNCALIBRATED = REAL / "itb_uncalibrated.json"

@@ -7,8 +7,8 @@ import pytest
 
 from antiswing.cli import main
 from antiswing.ident import synth
+from antiswing.recording import write_recording
 from antiswing.sim.effects import get, make_spec
-from antiswing.sim.recording import write_recording
 
 CHANNELS = {"x", "gamma", "phi", "theta"}
 
@@ -117,7 +117,7 @@ def test_excite_writes_a_blind_identification_run(capsys, tmp_path):
 
 def test_an_effect_of_the_parameter_file_is_refitted_not_doubled(capsys, tmp_path, config):
     """The sidecar says tilt 0.01 rad, the crane has 0.02: listing rail_tilt refits it."""
-    from antiswing.sim.params import config_from_dict
+    from antiswing.config import config_from_dict
 
     hidden = [make_spec(get("rail_tilt"), "x", {"tilt_rad": 0.02})]
     data = config.to_dict()

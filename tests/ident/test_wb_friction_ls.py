@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from antiswing.config import paper_config
 from antiswing.errors import IdentificationError
 from antiswing.ident import friction_ls, synth
 from antiswing.ident.series import from_columns
-from antiswing.sim.params import paper_config
 
 
 @pytest.fixture(scope="module")

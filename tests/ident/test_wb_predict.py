@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from antiswing.config import config_from_dict
 from antiswing.ident.predict import (applied_voltage, fit_percent, free_run, predict_windows,
                                      windows)
 from antiswing.ident.series import from_columns
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
-from antiswing.sim.params import config_from_dict
 
 
 def _series(config, t, x, gamma, phi, theta, u_x, u_gamma):

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from antiswing.config import default_config
 from antiswing.sim import layout as ix
 from antiswing.sim.integrator import derivative
 from antiswing.sim.model import energy, mass_matrix_and_bias
-from antiswing.sim.params import default_config
 
 RTOL = 1e-9  # both sides are double-precision evaluations of the same closed form
 

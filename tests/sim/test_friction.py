@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from antiswing.config import config_from_dict, default_config, paper_config
 from antiswing.sim import layout as ix
 from antiswing.sim.integrator import derivative
 from antiswing.sim.linear import linear_params, linear_rhs
-from antiswing.sim.params import config_from_dict, default_config, paper_config
 from antiswing.sim.plant import as_inputs, simulate
 
 DT = 0.01

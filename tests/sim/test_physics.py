@@ -9,15 +9,15 @@ import pytest
 from scipy.integrate import simpson, solve_ivp
 from scipy.special import ellipk
 
+from antiswing.config import default_config
 from antiswing.errors import InputError
 from antiswing.sim import layout as ix
+from antiswing.sim.integrator import derivative
 from antiswing.sim.linear import (A_NORMALISED, Normalisation, linear_params, linear_rhs,
                                   linear_state_space, motor_voltages, normalised_actions,
                                   normalised_rhs, normalised_state_space,
                                   slew_action_from_translation, slew_as_translation)
-from antiswing.sim.integrator import derivative
 from antiswing.sim.model import energy
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import as_inputs, simulate
 
 CFG = default_config()

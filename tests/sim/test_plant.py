@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from antiswing.config import default_config
 from antiswing.errors import ConfigError, InputError, SimulationError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import get, make_spec, parse_effects, registry
-from antiswing.sim.params import default_config
 from antiswing.sim.plant import Plant, as_inputs, simulate, simulate_batch
 
 CONFIG = default_config()

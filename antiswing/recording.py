@@ -27,9 +27,9 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from antiswing import __version__
+from antiswing.config import CraneConfig, config_from_dict
 from antiswing.errors import ConfigError, MissingColumnError, RecordingError
 from antiswing.files import parse_json, read_regular
-from antiswing.sim.params import CraneConfig, config_from_dict
 
 REQUIRED_COLUMNS = ("t", "x", "gamma", "phi", "theta", "u_x", "u_gamma")
 INPUT_COLUMNS = ("t", "u_x", "u_gamma")

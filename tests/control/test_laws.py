@@ -10,10 +10,10 @@ import pytest
 import scipy.linalg
 from hypothesis import given, settings, strategies as st
 
-from antiswing.daemon import damping as d
-from antiswing.daemon.controllers import CONTROLLER_NAMES, make_controller
+from antiswing.config import paper_config
+from antiswing.control import damping as d
+from antiswing.control.laws import CONTROLLER_NAMES, make_controller
 from antiswing.errors import InputError
-from antiswing.sim.params import paper_config
 
 DT = 0.01
 
@@ -55,7 +55,7 @@ def _config():
     # no drive friction and no voltage limit: the linear model the map describes
     d_ = paper_config().to_dict()
     d_["crane"]["voltage_limit_v"] = 1000.0
-    from antiswing.sim.params import config_from_dict
+    from antiswing.config import config_from_dict
     return config_from_dict(d_)
 
 

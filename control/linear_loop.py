@@ -15,9 +15,9 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from antiswing.daemon.damping import A_SWING, KD_DEFAULT, KP_DEFAULT
-from antiswing.daemon.fuzzy import FuzzyLaw, peaks
-from antiswing.daemon.trajectory import from_times
+from antiswing.control.damping import A_SWING, KD_DEFAULT, KP_DEFAULT
+from antiswing.control.fuzzy import FuzzyLaw, peaks
+from antiswing.control.trajectory import from_times
 
 LAW_NONE, LAW_DELAY, LAW_DELAY2, LAW_SWING_PD, LAW_FUZZY = range(5)
 STEP = 0.005        # normalised control step (10 ms on a crane with T ≈ 2 s)

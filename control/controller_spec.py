@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from antiswing.daemon.fuzzy import FuzzyLaw, peaks
+from antiswing.control.fuzzy import FuzzyLaw, peaks
 from antiswing.errors import InputError
 
 TICK_S = 0.01   # the daemon's and the simulator's 100 Hz control period (loop.PERIOD_S)
@@ -42,7 +42,7 @@ TICK_S = 0.01   # the daemon's and the simulator's 100 Hz control period (loop.P
 #   (Kdel = 0.33, τdel = 0.31) has a pair at ζ = 0.058 in our sign convention. Lower damping
 #   has no margin left for what the linear model leaves out: on the simulated crane with the
 #   paper's stiction that point's swing already decays at a quarter of its linear rate once it
-#   nears the compensation's dead zone (tests/daemon/test_controller_bounds.py measures it).
+#   nears the compensation's dead zone (tests/control/test_controller_bounds.py measures it).
 # DECAY_MIN: every mode, oscillating or not, must decay e-fold within five swing periods; an
 #   overdamped PD (kd ≫ 2√kp) otherwise leaves the trolley creeping for minutes.
 # DOMINANCE: near the optimum of a damping map two pole pairs decay almost equally fast (the
@@ -227,7 +227,7 @@ def fuzzy_equivalents(law: FuzzyLaw) -> list[tuple[float, float]]:
 def linear_laws(name: str, p: dict, fuzzy: FuzzyLaw | None = None) -> list:
     """The linear_loop.Law(s) the sampled loop model stands for (several for a fuzzy law's
     slopes)."""
-    from antiswing.daemon import linear_loop as ll   # numba and scipy: a second to import
+    from antiswing.control import linear_loop as ll   # numba and scipy: a second to import
 
     if name in ("none", "pd"):
         return [ll.Law(ll.LAW_NONE)]
@@ -247,7 +247,7 @@ def linear_laws(name: str, p: dict, fuzzy: FuzzyLaw | None = None) -> list:
 def closed_loop(law, kp: float, kd: float, rate_filter_s: float,
                 period_s: float) -> LoopDamping:
     """LoopDamping of one linear_loop.Law on a crane of swing period `period_s`."""
-    from antiswing.daemon import linear_loop as ll
+    from antiswing.control import linear_loop as ll
 
     try:
         roots = ll.sampled_roots(law, kp, kd, TICK_S / period_s, rate_filter_s / period_s)

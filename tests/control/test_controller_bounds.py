@@ -1,33 +1,23 @@
 """The gates in front of every controller: parameter bounds, the sampled closed-loop check on
 the current crane (checked against the controller itself on the linear plant, and against the
-nonlinear crane), numerical failures as InputErrors, and the same refusals over REST."""
+nonlinear crane) and numerical failures as InputErrors (the same refusals over REST:
+tests/daemon/test_api_controller_bounds.py)."""
 
-import asyncio
 import math
-import sys
 
 import numpy as np
 import pytest
 from hypothesis import event, given, settings, strategies as st
 
-from antiswing.daemon import controller_spec as spec
-from antiswing.daemon import controllers as c
-from antiswing.daemon.fuzzy import PHI_MAX
-from antiswing.daemon.maneuvers import run_maneuver
+from antiswing.config import paper_config
+from antiswing.control import controller_spec as spec
+from antiswing.control import laws as c
+from antiswing.control.fuzzy import PHI_MAX
+from antiswing.control.maneuvers import run_maneuver
 from antiswing.errors import InputError
 from antiswing.sim import layout as ix
-from antiswing.sim.params import paper_config
-from daemon_harness import AUTH, api, make_service, ticks, until
-from test_controllers import _config, _decay_and_frequency, _linear_trolley_run
-
-# explicit swing gains (the designs of docs/controllers.md, rounded): no design runs per example
-BASE = {"pd": {}, "fuzzy": {},
-        "delay": {"k_del": -65.0, "tau_del": 0.119},
-        "delay2": {"k_del": 0.265, "tau_del": 0.277},
-        "swing_pd": {"kp_swing": -35.0, "kd_swing": 9.0}}
-LAWS = tuple(BASE)
-NUMERIC = [(name, key) for name in LAWS
-           for key, p in {**spec.COMMON, **spec.LAWS[name]}.items() if isinstance(p, spec.Param)]
+from law_cases import BASE, EDGES, LAWS, NUMERIC
+from test_laws import _config, _decay_and_frequency, _linear_trolley_run
 
 
 def _spec(name, key):
@@ -130,7 +120,7 @@ def test_fuzzy_law_is_checked_as_its_linearisation_at_zero():
 
 
 def _generated_labels():
-    from antiswing.daemon.fuzzy_design import generate_rules
+    from antiswing.control.fuzzy_design import generate_rules
     return generate_rules().as_labels()
 
 
@@ -148,11 +138,6 @@ def test_fuzzy_table_with_an_action_at_rest_is_refused():
     rules[3][3] = "PS"
     with pytest.raises(InputError, match=r"^params\.rules: the rule for \(ZO, ZO\) must be ZO"):
         c.make_controller("fuzzy", paper_config(), rules=rules)
-
-
-EDGES = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1e-300, -1e-300, 1e-9, 1.0, -1.0,
-         1e9, 1e308, -1e308, sys.float_info.max, -sys.float_info.max, math.inf, -math.inf,
-         math.nan]
 
 
 def _edges(name, key):
@@ -258,62 +243,3 @@ def test_the_checked_decay_is_the_nonlinear_cranes_until_the_stiction_dead_zone(
     assert measured == pytest.approx(-checked, rel=0.1)
     measured, checked = peak_decay("delay2", {"k_del": 0.33, "tau_del": 0.31}, 0.5)
     assert 0.1 * -checked < measured < 0.5 * -checked
-
-
-# --- over REST ----------------------------------------------------------------------------------
-def test_rest_refuses_bad_gains_with_422_naming_the_field_and_the_law_keeps_running(tmp_path):
-    service = make_service(tmp_path)
-
-    async def put(client, body, path="/api/controller"):
-        return await client.put(path, headers=AUTH, json=body)
-
-    async def scenario():
-        async with api(service) as client:
-            await client.post("/api/driver/enable", headers=AUTH)
-            typo = await put(client, {"name": "delay", "params": {"kp": 1e-300, "kd": 1e6}})
-            unstable = await put(client, {"name": "delay", "params": {"k_del": 90.0,
-                                                                      "tau_del": 0.1}})
-            kept = (await client.get("/api/controller")).json()["name"]
-            moved = await client.post("/api/maneuver", headers=AUTH,
-                                      json={"kind": "translate", "x_m": 0.3})
-            await until(lambda: service.runs.active is None, service)
-            await ticks(service, 5)
-            arrived = service.last_sample.x
-            chosen = await put(client, {"name": "delay2", "params": {"k_del": 0.33,
-                                                                     "tau_del": 0.31}})
-            # the load still swings after the PD's move: a crane change is taken at rest or,
-            # as here, with the drives off; the running law is checked for the new cable
-            await client.post("/api/driver/disable", headers=AUTH)
-            short = await put(client, {"cable_length_m": 0.05}, "/api/crane")
-            status = (await client.get("/api/status")).json()
-            return typo, unstable, kept, moved, arrived, chosen, short, status
-
-    typo, unstable, kept, moved, arrived, chosen, short, status = asyncio.run(scenario())
-    assert typo.status_code == 422 and typo.json()["field"] == "params.kp"
-    assert "[1, 2500]" in typo.json()["error"]
-    assert unstable.status_code == 422 and unstable.json()["field"] == "params"
-    assert "would be unstable" in unstable.json()["error"]
-    # the default law stayed installed and still moves the crane
-    assert kept == "pd" and moved.status_code == 200, moved.text
-    # within the PD's friction band: 0.9 V of Coulomb friction over Kp/T² = 27.6 V/m, 33 mm
-    assert arrived == pytest.approx(0.6, abs=0.035)
-    # a new cable is checked under the running law: refused, crane and law unchanged
-    assert chosen.status_code == 200, chosen.text
-    assert short.status_code == 422 and "L = 0.05 m" in short.json()["error"]
-    assert status["crane"]["cable_length_m"] == 0.9 and status["controller"]["name"] == "delay2"
-
-
-def test_rest_answers_every_edge_value_with_200_or_422(tmp_path):
-    service = make_service(tmp_path)
-    bodies = [{"name": name, "params": {**BASE[name], key: value}}
-              for name, key in NUMERIC for value in EDGES[:13]]   # JSON has no inf or NaN
-
-    async def scenario():
-        async with api(service) as client:
-            return [(body, (await client.put("/api/controller", headers=AUTH, json=body)))
-                    for body in bodies]
-
-    for body, response in asyncio.run(scenario()):
-        assert response.status_code in (200, 422), (body, response.text)
-        if response.status_code == 422:
-            assert response.json()["field"].startswith("params"), response.text

@@ -7,9 +7,9 @@ import os
 
 import pytest
 
-from antiswing.errors import ConfigError
-from antiswing.sim.params import (config_from_dict, default_config, load_config, loads_config,
+from antiswing.config import (config_from_dict, default_config, load_config, loads_config,
                                   paper_config, save_config)
+from antiswing.errors import ConfigError
 
 CONTRACT_EXAMPLE = {
     "crane": {"cable_length_m": 0.9, "load_mass_kg": 0.6, "trolley_mass_kg": 2.0,

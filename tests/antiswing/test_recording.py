@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from antiswing.config import default_config, paper_config
 from antiswing.errors import MissingColumnError, RecordingError
-from antiswing.sim import layout as ix
-from antiswing.sim.params import default_config, paper_config
-from antiswing.sim.recording import (REQUIRED_COLUMNS, RecordingWriter, read_inputs,
+from antiswing.recording import (REQUIRED_COLUMNS, RecordingWriter, read_inputs,
                                      read_recording, sidecar_path, write_recording)
+from antiswing.sim import layout as ix
 from antiswing.sim.sensors import Sensors
 
 HEADER = "t,x,gamma,phi,theta,u_x,u_gamma"
@@ -384,8 +384,8 @@ def test_an_unfinished_recording_drops_its_unterminated_line_even_if_it_parses(t
 
 KILLED_WRITER = textwrap.dedent("""
     import sys, time
-    from antiswing.sim.params import default_config
-    from antiswing.sim.recording import RecordingWriter
+    from antiswing.config import default_config
+    from antiswing.recording import RecordingWriter
     writer = RecordingWriter(sys.argv[1], default_config(), extra_columns=("wall", "L"))
     k = 0
     while True:

@@ -32,9 +32,9 @@ import math
 import numpy as np
 import scipy.optimize
 
-from antiswing.daemon import linear_loop as ll
-from antiswing.daemon.damping import A_SWING
-from antiswing.daemon.fuzzy import LABELS, PHI_MAX, FuzzyLaw, RuleTable, wang_mendel
+from antiswing.control import linear_loop as ll
+from antiswing.control.damping import A_SWING
+from antiswing.control.fuzzy import LABELS, PHI_MAX, FuzzyLaw, RuleTable, wang_mendel
 from antiswing.errors import InputError
 
 K_PHID = 1.0 / 1.5

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from antiswing.daemon.trajectory import from_limits, from_times
+from antiswing.control.trajectory import from_limits, from_times
 from antiswing.errors import InfeasibleError, InputError
 
 PERIOD = 2 * math.pi * math.sqrt(0.9 / 9.81)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from antiswing.daemon import damping as d
+from antiswing.control import damping as d
 from antiswing.errors import InputError
 
 A = 4 * math.pi ** 2

@@ -35,8 +35,8 @@ import numbers
 from collections.abc import Mapping
 from typing import NamedTuple
 
-from antiswing.daemon import controller_spec as spec
-from antiswing.daemon.friction_comp import FrictionCompensator
+from antiswing.control import controller_spec as spec
+from antiswing.control.friction_comp import FrictionCompensator
 from antiswing.errors import InputError
 
 MEASUREMENT_KEYS = ("x", "gamma", "phi", "theta")
@@ -325,7 +325,7 @@ def _design(name: str, p: dict, keys: tuple[str, str], design) -> None:
 
 
 def _swing_law(name: str, p: dict, scaling: Scaling):
-    from antiswing.daemon import damping
+    from antiswing.control import damping
 
     if name in ("none", "pd"):
         return NoSwing()
@@ -339,7 +339,7 @@ def _swing_law(name: str, p: dict, scaling: Scaling):
         _design(name, p, ("kp_swing", "kd_swing"),
                 lambda: damping.design_swing_pd(p["kp"], p["kd"]))
         return SwingPD(p["kp_swing"], p["kd_swing"])
-    from antiswing.daemon.fuzzy_design import fuzzy_law
+    from antiswing.control.fuzzy_design import fuzzy_law
     return FuzzySwing(fuzzy_law(p["rules"], p["a"], p["b"], p["k_phi"], p["k_phid"], p["k_v"]))
 
 

@@ -18,8 +18,8 @@ import sys
 
 import numpy as np
 
-from antiswing.daemon.controllers import make_controller
-from antiswing.daemon.trajectory import from_times
+from antiswing.control.laws import make_controller
+from antiswing.control.trajectory import from_times
 from antiswing.errors import InputError
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
@@ -133,9 +133,9 @@ def run_maneuver(config, maneuver: str, controller="fuzzy",
 
 def run_maneuver_command(args) -> int:
     """`antiswing simulate --maneuver …` (called by antiswing/commands/simulate.py)."""
+    from antiswing.config import load_config
+    from antiswing.recording import write_recording
     from antiswing.sim.effects import parse_effects
-    from antiswing.sim.params import load_config
-    from antiswing.sim.recording import write_recording
 
     config = load_config(args.config)
     controller = args.controller or "fuzzy"

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from antiswing.daemon import fuzzy as fz
-from antiswing.daemon import fuzzy_design as fd
-from antiswing.daemon import linear_loop as ll
+from antiswing.control import fuzzy as fz
+from antiswing.control import fuzzy_design as fd
+from antiswing.control import linear_loop as ll
 from antiswing.errors import InputError
 
 ZO, PS, NM, NS, PM, PB = (fz.LABELS.index(n) for n in ("ZO", "PS", "NM", "NS", "PM", "PB"))

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from antiswing.daemon.friction_comp import FrictionCompensator
-from antiswing.daemon.maneuvers import run_maneuver, run_maneuver_command
+from antiswing.config import paper_config, save_config
+from antiswing.control.friction_comp import FrictionCompensator
+from antiswing.control.maneuvers import run_maneuver, run_maneuver_command
 from antiswing.errors import InputError
+from antiswing.recording import read_recording
 from antiswing.sim import layout as ix
-from antiswing.sim.params import paper_config, save_config
 from antiswing.sim.plant import Plant
-from antiswing.sim.recording import read_recording
 from antiswing.sim.sensors import encoder_resolutions
 
 
