@@ -1,1 +1,1 @@
-"""daemon."""
+"""daemon: the service that owns a crane (100 Hz loop, safety, runs, REST/WebSocket API)."""

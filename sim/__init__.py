@@ -1,1 +1,1 @@
-"""sim."""
+"""sim: the simulated crane's physics (nonlinear equations, effects, integrator, sensors, plant)."""
