@@ -87,15 +87,30 @@ def _generalised(states, acc, p, out):
             out[k, i] = total
 
 
+def generalised_forces(series: Series, model: CraneModel, matched: bool = False
+                       ) -> np.ndarray:
+    """(N, 4) the generalised force (mass matrix times missing acceleration) each equation of
+    motion lacks at the measured states: a missing force shows in its own equation only (a
+    trolley force leaves the swing equations alone, though it changes the swing's
+    acceleration). `matched`: the model's accelerations pass the smoothing the measured ones
+    had."""
+    p = model.params()
+    acc = model_accelerations(series, model)
+    if matched:
+        acc = savgol_filter(acc, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
+    miss = series.ydd - acc
+    states = restart_states(series, model, p, np.arange(len(series)))
+    forces = np.empty_like(miss)
+    _generalised(states, np.ascontiguousarray(miss), p, forces)
+    return forces
+
+
 def equation_residuals(series: Series, model: CraneModel) -> np.ndarray:
     """(N, 4) what the model misses at each measured state: the residual drive force in volts
     for x and γ (force over M·Kmx, torque over J₀·Kmγ) and the residual swing accelerations."""
     p = model.params()
-    miss = series.ydd - model_accelerations(series, model)
-    states = restart_states(series, model, p, np.arange(len(series)))
-    forces = np.empty_like(miss)
-    _generalised(states, np.ascontiguousarray(miss), p, forces)
-    out = miss.copy()
+    out = series.ydd - model_accelerations(series, model)
+    forces = generalised_forces(series, model)
     out[:, 0] = forces[:, 0] / (p[ix.M_TROLLEY] * p[ix.KMX])
     out[:, 1] = forces[:, 1] / (p[ix.J0] * p[ix.KMG])
     return out
@@ -179,25 +194,38 @@ def worst_windows(series: Series, wins: Windows, window_sse: np.ndarray, count: 
 
 def noise_floor(series: Series, model: CraneModel, wins: Windows, spread: np.ndarray,
                 seed: int = 0) -> float:
-    """The normalised error a perfect model would still show here: the model predicts each
+    """The normalised error a perfect model would still show here (channel_floors combined
+    as normalised_error combines channels)."""
+    return float(np.sqrt((channel_floors(series, model, wins, spread, seed) ** 2).sum() / 4.0))
+
+
+def channel_floors(series: Series, model: CraneModel, wins: Windows, spread: np.ndarray,
+                   seed: int = 0) -> np.ndarray:
+    """(4,) per channel, the NRMSE a perfect model would still show here: the model predicts each
     window once from the smoothed path (a noise-free stand-in for the truth) and once from that
     path re-measured by the paper's encoders (quantisation, random phase, the reading noise
     estimated from the data); the difference, plus the measurement error itself, is what sensor
     noise alone costs."""
+    twins = noise_twins(series, seed)
+    clean, noisy = (predict_windows(twin, [model], wins)[0] for twin in twins)
+    idx = wins.samples()
+    err = (noisy - clean - (twins[1].y - twins[0].y)[idx]) / spread
+    return np.sqrt((err ** 2).reshape(-1, 4).sum(axis=0))
+
+
+def noise_twins(series: Series, seed: int = 0) -> tuple[Series, Series]:
+    """The smoothed path (a noise-free stand-in for the truth) and that path re-measured by
+    the paper's encoders (quantisation, random phase, the reading noise estimated from the
+    data): what differs between the two is sensor noise alone."""
     smooth = savgol_filter(series.y, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
     rng = np.random.default_rng(seed)
     q = np.array([RESOLUTION[c] for c in CHANNELS])
     counts = np.floor(smooth / q + rng.random(4)) + rng.normal(0.0, _noise_counts(series, smooth),
                                                                smooth.shape)
-    remeasured = counts * q
-    twins = [_with_channels(series, values) for values in (smooth, remeasured)]
-    clean, noisy = (predict_windows(twin, [model], wins)[0] for twin in twins)
-    idx = wins.samples()
-    err = (noisy - clean - (remeasured - smooth)[idx]) / spread
-    return float(np.sqrt((err ** 2).sum() / 4.0))
+    return with_channels(series, smooth), with_channels(series, counts * q)
 
 
-def _with_channels(series: Series, y: np.ndarray) -> Series:
+def with_channels(series: Series, y: np.ndarray) -> Series:
     columns = {"t": series.t, "u_x": series.u[:, 0], "u_gamma": series.u[:, 1], "L": series.L}
     columns.update({c: y[:, i] for i, c in enumerate(CHANNELS)})
     return from_columns(columns, series.config, source="noise twin")

@@ -9,7 +9,7 @@ that the model under test is not told about: the sidecar holds the plain paramet
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -80,11 +80,14 @@ def _controller(config: CraneConfig, compensate: bool = True):
 
 def generate(config: CraneConfig, hidden: Sequence[EffectSpec] = (), seconds: float = 30.0,
              seed: int = 0, noise_counts: float = 0.3, scale: float = 0.5,
-             scale_gamma: float = 0.2, compensate: bool = True) -> dict:
+             scale_gamma: float = 0.2, compensate: bool = True,
+             disturbance: Callable[[np.ndarray], tuple[float, float]] | None = None) -> dict:
     """Columns of a closed-loop recording (t, x, γ, φ, θ, u_x, u_γ, x_ref, γ_ref) of the crane
     with the `hidden` effects, measured by realistic encoders. `compensate`: the controller
     cancels the nominal friction (eq. 22), so drives pass reversals without stopping; without
-    it they stop at each reversal until the PD builds up the breakaway voltage."""
+    it they stop at each reversal until the PD builds up the breakaway voltage. `disturbance`:
+    state -> extra volts (x, γ) that act on the plant but are not recorded, a physics outside
+    the effect vocabulary (the tests' unknown effects)."""
     truth = CraneModel.from_config(config, hidden)
     steps = int(round(seconds / CONTROL_DT))
     t = CONTROL_DT * np.arange(steps + 1)
@@ -100,7 +103,8 @@ def generate(config: CraneConfig, hidden: Sequence[EffectSpec] = (), seconds: fl
         measured[k] = truth.measure(sensors.measure_many(states[k][None, :]))[0]
         commands[k] = control((x_ref[k], xd_ref[k], g_ref[k], gd_ref[k]), measured[k])
         if k < steps:
-            states[k + 1] = plant.step(*commands[k])
+            extra = disturbance(states[k]) if disturbance else (0.0, 0.0)
+            states[k + 1] = plant.step(commands[k, 0] + extra[0], commands[k, 1] + extra[1])
     columns = {"t": t, "x": measured[:, 0], "gamma": measured[:, 1], "phi": measured[:, 2],
                "theta": measured[:, 3], "u_x": commands[:, 0], "u_gamma": commands[:, 1],
                "x_ref": x_ref, "gamma_ref": g_ref}

@@ -10,6 +10,7 @@ import numpy as np
 from antiswing.errors import IdentificationError, InputError
 from antiswing.ident import diagnose as dg
 from antiswing.ident import evidence, residuals
+from antiswing.ident import unexplained as ux
 from antiswing.ident.fitting import MAX_FIT_WINDOWS, fit, informative
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, channel_dict, fit_percent, free_run,
@@ -111,8 +112,14 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     regimes = residuals.regimes(series, wins, weighted)
     seen = evidence.Observed(residuals.equation_residuals(series, model), regimes)
     docs = [dg.candidate_document(item, series, wins, seen) for item in ranked]
-    floor = residuals.noise_floor(series, model, wins, spread)
+    floors = residuals.channel_floors(series, model, wins, spread)
+    floor = float(np.sqrt((floors ** 2).sum() / 4.0))
     white = residuals.whiteness(weighted[:, -1, :])
+    error = summary["normalised_error"]
+    missing = None
+    if not ux.predicts_to_floor(error, floor, white["white"]):
+        ratio = np.sqrt((weighted ** 2).reshape(-1, 4).sum(axis=0)) / np.maximum(floors, 1e-300)
+        missing = ux.analyse(series, model, wins, pred, ratio)
     return {
         "model": model.labels, "horizon_s": horizon_s, **summary,
         **({"params": params} if params else {}),
@@ -120,7 +127,8 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
         "missing": [d["effect"] if d["axis"] is None else f"{d['effect']}:{d['axis']}"
                     for d in docs if d["significant"]],
         "noise_floor": floor,
-        "verdict": _verdict(docs, summary["normalised_error"], floor, white, horizon_s),
+        "unexplained": missing,
+        "verdict": _verdict(docs, error, floor, white, horizon_s, missing),
         "residuals": {
             "resid": residuals.resid(weighted.reshape(-1, 4),
                                      series.u[wins.samples().ravel()]),
@@ -136,16 +144,21 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     }
 
 
-def _verdict(docs: list[dict], error: float, floor: float, white: dict,
-             horizon_s: float) -> str:
+def _verdict(docs: list[dict], error: float, floor: float, white: dict, horizon_s: float,
+             missing: dict | None) -> str:
+    """The verdict in words; only a model that predicts to the noise floor (missing is None)
+    is said to leave nothing but sensor noise."""
     significant = [d for d in docs if d["significant"]]
     level = f"{error / floor:.1f}× the sensor-noise floor ({floor:.4f})"
+    errors = f"the {horizon_s:g} s-ahead prediction errors are " + \
+        ("white" if white["white"] else "not white")
     if not significant:
-        errors = (f"the {horizon_s:g} s-ahead prediction errors are "
-                  + ("white" if white["white"] else "not white, yet no effect of the "
-                     "vocabulary explains them"))
-        return (f"no effect is significant: {errors}, and the model predicts to {level}; "
-                f"what remains is the sensor noise and the restart error it causes")
+        if missing is None:
+            return (f"no effect is significant: {errors}, and the model predicts to {level}; "
+                    f"what remains is the sensor noise and the restart error it causes")
+        return (f"no effect of the vocabulary is significant, yet an effect the model does not "
+                f"contain is missing: {errors} and the model predicts to {level} "
+                f"(above {ux.FLOOR_MULTIPLE:g}× is not noise); {_unexplained_text(missing)}")
     top = significant[0]
     name = top["effect"] + (f":{top['axis']}" if top["axis"] else "")
     text = (f"missing: {name} removes {100 * top['error_reduction']:.0f} % of the error on "
@@ -153,6 +166,13 @@ def _verdict(docs: list[dict], error: float, floor: float, white: dict,
     if top.get("lookalikes"):
         text += f"; it predicts as well as {', '.join(top['lookalikes'])}: {top['tell_apart'][0]}"
     return text + f"; the model as it stands predicts to {level}"
+
+
+def _unexplained_text(missing: dict) -> str:
+    return (f"the largest part is in {missing['channel']} "
+            f"({missing['times_floor']:.1f}× that channel's floor), following "
+            f"{', '.join(missing['depends_on'][:3]) or 'no single variable'}: "
+            f"{missing['signature']}")
 
 
 def fit_document(series: Series, specs: Sequence[EffectSpec],
