@@ -61,6 +61,12 @@ def _lowpass(r: np.ndarray) -> np.ndarray:
     return np.apply_along_axis(lambda col: np.convolve(col, kernel, "same"), 0, r)
 
 
+def variables_names() -> list[str]:
+    """Every name `depends_on` may use."""
+    return (["t"] + [f"{c}{d}" for c in CHANNELS for d in ("", "_dot", "_ddot")]
+            + ["u_x", "u_gamma"])
+
+
 def variables(series: Series) -> dict[str, np.ndarray]:
     """The variables a residual may follow, by the names `depends_on` uses."""
     out = {"t": series.t}

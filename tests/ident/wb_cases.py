@@ -4,6 +4,7 @@ the fit must come (a module of its own so that tests import it by a name no othe
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from antiswing.sim.effects import get, make_spec
 
@@ -68,3 +69,21 @@ CASES = [
     # width comes out 5-25 % high
     Case("backlash", "gamma", {"dead_band_rad": 0.03}, {"dead_band_rad": 0.01}),
 ]
+
+
+# Hidden physics outside the vocabulary (tests/ident/test_wb_unexplained.py): what the workbench
+# cannot name but must not call noise.
+COGGING_ACC_MS2 = 0.35   # peak trolley acceleration of the leadscrew cogging
+COGGING_PITCH_M = 0.08   # it repeats every 8 cm of travel
+PHI_SCALE = 1.10         # the swing encoder reads 10 % high
+
+
+def cogging(config):
+    """A plant disturbance (synth.generate's `disturbance`): the cogging force in drive volts
+    at the trolley's true position (the drive gives motor_gain_x m/s² per volt)."""
+    volts = COGGING_ACC_MS2 / config.crane.motor_gain_x
+
+    def extra(state):
+        return volts * math.sin(2.0 * math.pi * state[0] / COGGING_PITCH_M), 0.0
+
+    return extra
