@@ -1,6 +1,8 @@
 """Physics outside the vocabulary: diagnose says an effect is missing, where and what it
 follows, and never calls it noise; with nothing hidden it says the model predicts to the floor."""
 
+import json
+
 import numpy as np
 import pytest
 from wb_cases import COGGING_PITCH_M, PHI_SCALE, cogging
@@ -40,7 +42,7 @@ def _honest(doc):
     assert doc["normalised_error"] > unexplained.FLOOR_MULTIPLE * doc["noise_floor"]
     assert NOISE_WORDS not in doc["verdict"] and "noise floor" not in doc["verdict"][:40]
     assert "missing" in doc["verdict"] and "not noise" in doc["verdict"]
-    missing = doc["unexplained"]
+    missing = json.loads(json.dumps(doc))["unexplained"]  # what `--json` prints
     assert missing is not None and missing["proposal"] is None
     assert missing["times_floor"] > unexplained.FLOOR_MULTIPLE
     assert set(missing["depends_on"]) <= set(unexplained.variables_names())
