@@ -1,18 +1,22 @@
 """What the model leaves unexplained: which equation carries it, what it follows, its signature.
 
-Works on the equation residual (residuals.equation_residuals: the drive force in volts, or the
-swing acceleration, the model would need at each measured state), low-passed over LOWPASS
-samples so that differentiation noise does not drown the shape.
+Works on the generalised force each equation of motion lacks at the measured states
+(residuals.generalised_forces, the model's accelerations smoothed like the measured ones),
+low-passed over LOWPASS samples so that differentiation noise does not drown the shape.
 
-- Channel: the residual's RMS over the RMS of the same residual computed on the recording's
-  noise twin (residuals.noise_twins: re-measured smoothed path minus the smoothed path is what
-  sensor noise alone puts into the residual), per equation; the largest ratio carries it.
+- Channel: per equation, the residual's RMS over that of the model's own twin (each window's
+  prediction re-measured by the encoders: what a perfect model leaves through noise, smoothing
+  and restarts); the largest ratio carries it. A generalised force keeps a trolley force in the
+  x equation, where a swing acceleration would show it in φ too (the swing follows ẍ).
 - Depends on: the share of the residual's variance explained by its mean curve over DEP_BINS
   equal-count bins of each variable (the correlation ratio η²). Chosen over mutual information
   because it needs no density estimate, reads directly as "fraction of the force this variable
   accounts for", and catches non-monotone relations (a force that repeats along the travel has
-  zero correlation with x but η² near 1); the bias of η² on pure noise is about DEP_BINS/N
-  (1 % on a 30 s record), subtracted.
+  almost no correlation with x but η² ≈ 0.8-0.9); the bias of η² on pure noise, about
+  DEP_BINS/N (1 % on a 30 s record), is subtracted.
+- Sensor side: a reading off by a factor leaves a force that follows what the equation couples
+  to (φ 10 % high: a φ-equation force following ẍ); each reading is rescaled and the residual
+  regressed on the change (sensor_scales): a good fit puts that reading first.
 - Signature: periodicity along the travel (the residual resampled onto a uniform grid of the
   channel's position, the spectrum's peak wavelength), dependence on the direction of motion
   (mean residual moving + vs −), conservative or dissipative (η² on position vs on rate),
