@@ -48,6 +48,9 @@ SCALE_STEP = 0.01     # relative rescaling of a reading for the sensor-scale tes
 # than any variable does (a swing reading 10 % high: R² 0.81-0.84; nothing hidden: below 0.06)
 SENSOR_R2 = 0.5
 PERIODIC_SHARE = 0.3  # share of the position spectrum in one peak (cogging 8 cm: 0.87)
+# An equation stands out when its residual is this many times the model twin's (nothing
+# hidden: 0.79-1.42 on 8 seeds, θ highest; cogging: x 3.0; φ 10 % high: φ 2.1-2.4)
+MIN_EXCESS = 1.5
 DIRECTION_SHARE = 0.25  # direction-dependent: means moving ± differ by this many residual sd
 _POSITION_UNIT = {"x": "m", "gamma": "rad", "phi": "rad", "theta": "rad"}
 _PART = {"x": "a trolley force", "gamma": "a jib torque",
@@ -203,9 +206,17 @@ def analyse(series: Series, model: CraneModel, wins: Windows, pred: np.ndarray,
             "equation_excess": {name: float(v) for name, v in zip(CHANNELS, excess)},
             "depends_on": ranked,
             "dependence": [{"variable": n, "share": round(s, 4)} for n, s in direct],
-            "signature": (_sensor_signature(sensor) if is_sensor
+            "signature": (_faint(CHANNELS[c], excess[c]) if excess[c] < MIN_EXCESS
+                          else _sensor_signature(sensor) if is_sensor
                           else _force_signature(CHANNELS[c], r, values)),
             "proposal": None}
+
+
+def _faint(channel: str, excess: float) -> str:
+    return (f"no equation's residual stands out from what the model itself leaves (largest: "
+            f"{channel}, {excess:.1f}× the model twin's): the prediction errors show the missing "
+            f"effect but the residual at the measured states is too faint to give its form; "
+            f"a longer or livelier recording will")
 
 
 def _sensor_signature(sensor: tuple[str, float, float]) -> str:

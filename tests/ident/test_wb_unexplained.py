@@ -106,3 +106,18 @@ def test_spatial_period_finds_the_wavelength_and_its_amplitude():
     wavelength, share, amplitude = unexplained.spatial_period(x, 0.2 * np.cos(2 * np.pi * x
                                                                                / 0.05))
     assert abs(wavelength - 0.05) < 0.001 and share > 0.8 and abs(amplitude - 0.2) < 0.03
+
+
+def test_a_faint_residual_is_said_to_be_faint_not_given_a_form(clean):
+    """Prediction error above the floor but no equation standing out (here: forced through
+    analyse on the plain run) gives no invented physics."""
+    from antiswing.ident import diagnose as dg
+    from antiswing.ident.objective import channel_spread
+    from antiswing.ident.predict import windows
+
+    model = workbench.base_model(clean)
+    wins = windows(clean, 1.0)
+    _, pred = dg.base_scores(clean, model, wins, channel_spread(clean, wins))
+    missing = unexplained.analyse(clean, model, wins, pred, np.full(4, 3.0))
+    assert max(missing["equation_excess"].values()) < unexplained.MIN_EXCESS
+    assert missing["signature"].startswith("no equation's residual stands out")
