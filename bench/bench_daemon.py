@@ -16,12 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import base64
 import json
-import os
-import platform
-import selectors
-import socket
 import subprocess
 import sys
 import tempfile
@@ -31,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-PERIOD = 0.01
+import daemon_probe as probe
+
+PERIOD = probe.PERIOD_S
 CLIENT_PROCESSES = 2
 
 
@@ -69,126 +66,7 @@ def spin_baseline(seconds: float, spin_s: float = 0.0005) -> np.ndarray:
     return np.array(late)
 
 
-# --- WebSocket clients (run in child processes) ------------------------------------------------
-# A lean client: handshake, then parse the server's (unmasked) frames straight off the socket and
-# read only the `wall` time stamp. A full client library decoding JSON costs ~0.1 ms a frame;
-# 2000 frames a second of that would take the whole 2-core machine and measure the clients.
-def _handshake(url: str) -> socket.socket:
-    host_port, _, path = url.removeprefix("ws://").partition("/")
-    host, _, port = host_port.partition(":")
-    sock = socket.create_connection((host, int(port)))
-    key = base64.b64encode(os.urandom(16)).decode()
-    sock.sendall((f"GET /{path} HTTP/1.1\r\nHost: {host_port}\r\nUpgrade: websocket\r\n"
-                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-                  "Sec-WebSocket-Version: 13\r\n\r\n").encode())
-    reply = b""
-    while b"\r\n\r\n" not in reply:
-        reply += sock.recv(4096)
-    if b" 101 " not in reply.split(b"\r\n", 1)[0]:
-        raise SystemExit(f"WebSocket handshake refused: {reply[:80]!r}")
-    sock.setblocking(False)
-    return sock, reply.split(b"\r\n\r\n", 1)[1]
-
-
-def _frames(buffer: bytearray):
-    """(opcode, payload) of the complete frames at the front of `buffer` (consumed)."""
-    out = []
-    while len(buffer) >= 2:
-        size, offset = buffer[1] & 0x7F, 2
-        if size == 126:
-            if len(buffer) < 4:
-                break
-            size, offset = int.from_bytes(buffer[2:4], "big"), 4
-        elif size == 127:
-            if len(buffer) < 10:
-                break
-            size, offset = int.from_bytes(buffer[2:10], "big"), 10
-        if len(buffer) < offset + size:
-            break
-        out.append((buffer[0] & 0x0F, bytes(buffer[offset:offset + size])))
-        del buffer[:offset + size]
-    return out
-
-
-def _pong(sock: socket.socket, payload: bytes) -> None:
-    """Answer the server's keep-alive ping (uvicorn closes a silent client after 40 s)."""
-    mask = os.urandom(4)
-    body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-    sock.setblocking(True)
-    sock.sendall(bytes([0x8A, 0x80 | len(payload)]) + mask + body)
-    sock.setblocking(False)
-
-
-def _wall(payload: bytes) -> float | None:
-    at = payload.find(b'"wall":')
-    if at < 0:
-        return None
-    end = payload.find(b",", at)
-    return float(payload[at + 7:end])
-
-
-def run_clients(url: str, n: int, start: float, end: float) -> dict:
-    # Where permitted, the clients run at the daemon's raised priority: the machine's other
-    # load should not queue the frames they time (their own scheduling is not the daemon's).
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
-    except (PermissionError, OSError):
-        pass
-    selector = selectors.DefaultSelector()
-    for i in range(n):
-        sock, rest = _handshake(url)
-        selector.register(sock, selectors.EVENT_READ, [bytearray(rest), 0])
-    latencies: list[float] = []
-    while time.time() < end:
-        for key, _ in selector.select(timeout=0.5):
-            buffer = key.data[0]
-            buffer += key.fileobj.recv(1 << 16)
-            now = time.time()
-            for opcode, payload in _frames(buffer):
-                if opcode == 0x9:
-                    _pong(key.fileobj, payload)
-                    continue
-                wall = _wall(payload)
-                if wall is not None and start <= now < end:
-                    latencies.append(now - wall)
-                    key.data[1] += 1
-    counts = [key.data[1] for key in selector.get_map().values()]
-    for key in list(selector.get_map().values()):
-        key.fileobj.close()
-    return {"latencies": latencies, "counts": counts}
-
-
 # --- the daemon under load --------------------------------------------------------------------
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def start_daemon(workdir: Path, *extra: str) -> tuple[subprocess.Popen, str, dict]:
-    import httpx
-
-    from antiswing.daemon.server import free_port
-
-    port = free_port()
-    log = open(workdir / "daemon.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(port),
-                             "--data-dir", str(workdir / "data"),
-                             "--token-file", str(workdir / "token"), *extra],
-                            stdout=log, stderr=subprocess.STDOUT)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while True:
-        try:
-            httpx.get(url + "/api/status", timeout=1)
-            break
-        except httpx.TransportError:
-            if proc.poll() is not None or time.monotonic() > deadline:
-                raise SystemExit(f"daemon did not start; see {workdir / 'daemon.log'}")
-            time.sleep(0.2)
-    token = (workdir / "token").read_text().strip()
-    return proc, url, {"Authorization": f"Bearer {token}"}
-
-
 async def _rest(url: str, auth: dict, rate: float, end: float, statuses: list) -> None:
     import httpx
 
@@ -205,52 +83,34 @@ async def _rest(url: str, auth: dict, rate: float, end: float, statuses: list) -
             await asyncio.sleep(max(0.0, start + k / rate - time.perf_counter()))
 
 
-def _spawn(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True)
+def _baseline_beside(seconds: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, __file__, "--baseline-only", "--seconds",
+                             str(seconds)], stdout=subprocess.PIPE, text=True)
 
 
 def run_daemon_under_load(seconds: float, clients: int, rest_rate: float,
                           realtime: bool = True) -> dict:
-    import httpx
-
-    with tempfile.TemporaryDirectory() as tmp:
-        proc, url, auth = start_daemon(Path(tmp), *([] if realtime else ["--no-realtime"]))
-        try:
-            httpx.post(url + "/api/driver/enable", headers=auth).raise_for_status()
-            start = time.time() + 3.0             # time for every client to connect
-            end = start + seconds
-            ws_url = url.replace("http", "ws") + "/api/telemetry"
-            shares = [clients // CLIENT_PROCESSES + (i < clients % CLIENT_PROCESSES)
-                      for i in range(CLIENT_PROCESSES)]
-            children = [_spawn("--clients-only", ws_url, str(n), str(start), str(end))
-                        for n in shares if n]
-            time.sleep(max(0.0, start - time.time()))
-            httpx.post(url + "/api/loop/reset-stats", headers=auth).raise_for_status()
-            beside = _spawn("--baseline-only", "--seconds", str(seconds))
-            cpu0, t0 = cpu_seconds(proc.pid), time.monotonic()
-            statuses: list[int] = []
-            asyncio.run(_rest(url, auth, rest_rate, end, statuses))
-            cpu = (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - t0)
-            loop = httpx.get(url + "/api/status").json()["loop"]
-            results = [json.loads(child.communicate()[0]) for child in children]
-            baseline = json.loads(beside.communicate()[0])
-        finally:
-            proc.terminate()
-            proc.wait(20)
-    return {"latencies": np.concatenate([r["latencies"] for r in results]),
-            "counts": sum((r["counts"] for r in results), []), "statuses": statuses,
-            "loop": loop, "cpu": cpu, "baseline_under_load": baseline}
+    with tempfile.TemporaryDirectory() as tmp, \
+            probe.DaemonProcess(Path(tmp), *([] if realtime else ["--no-realtime"])) as daemon:
+        daemon.post("/api/driver/enable")
+        start = time.time() + 3.0             # time for every client to connect
+        end = start + seconds
+        children = probe.spawn_clients(daemon.ws_url, clients, start, end, CLIENT_PROCESSES)
+        time.sleep(max(0.0, start - time.time()))
+        daemon.post("/api/loop/reset-stats")
+        beside = _baseline_beside(seconds)
+        cpu0, t0 = probe.cpu_seconds(daemon.pid), time.monotonic()
+        statuses: list[int] = []
+        asyncio.run(_rest(daemon.url, daemon.auth, rest_rate, end, statuses))
+        cpu = (probe.cpu_seconds(daemon.pid) - cpu0) / (time.monotonic() - t0)
+        loop = daemon.status()["loop"]
+        received = probe.collect(children)
+        baseline = json.loads(beside.communicate()[0])
+    return {"latencies": np.array(received["latencies"]), "counts": received["counts"],
+            "statuses": statuses, "loop": loop, "cpu": cpu, "baseline_under_load": baseline}
 
 
 # --- report -----------------------------------------------------------------------------------
-def machine() -> str:
-    model = next((line.split(":", 1)[1].strip() for line in
-                  Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name")),
-                 platform.processor())
-    return (f"{os.cpu_count()} cores, {model}, Python {platform.python_version()}, "
-            f"load average {os.getloadavg()[0]:.2f}")
-
-
 def ms(values, q: float) -> float:
     return float(np.percentile(values, q)) * 1e3 if len(values) else float("nan")
 
@@ -290,18 +150,12 @@ def main() -> None:
     parser.add_argument("--no-realtime", action="store_true",
                         help="run the daemon without real-time priority (for comparison)")
     parser.add_argument("--baseline-only", action="store_true", help=argparse.SUPPRESS)
-    parser.add_argument("--clients-only", nargs=4, metavar=("URL", "N", "START", "END"),
-                        help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.baseline_only:
         late = asyncio_baseline(args.seconds)
         print(json.dumps({"p99": ms(late, 99), "p50": ms(late, 50), "max": late.max() * 1e3}))
         return
-    if args.clients_only:
-        url, n, start, end = args.clients_only
-        print(json.dumps(run_clients(url, int(n), float(start), float(end))))
-        return
-    print(f"machine: {machine()}")
+    print(f"machine: {probe.machine()}")
     base = asyncio_baseline(args.seconds)
     spin = spin_baseline(args.seconds)
     result = run_daemon_under_load(args.seconds, args.clients, args.rest_rate,
