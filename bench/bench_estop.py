@@ -85,12 +85,13 @@ async def one_try(http, auth: dict, telemetry: Telemetry, rng: random.Random) ->
     await asyncio.sleep(rng.uniform(0.3, 1.0))
     sent = time.time()
     answer = (await http.post("/api/estop", json={"reason": "bench_estop"})).json()
+    answered = time.time()
     since = answer["since"]
     await telemetry.wait_for(lambda fs: sum(1 for f in fs if f[1] > since and _zero(f))
                              > SETTLED_FRAMES)
     run = (await http.get("/api/status")).json()["run"]["last"]
     return {**latency(telemetry.frames, since, sent), "run": run["status"],
-            "reason": run["reason"]}
+            "reason": run["reason"], "ms_answer": (answered - sent) * 1e3}
 
 
 async def measure(url: str, ws_url: str, auth: dict, tries: int, clients: int,
@@ -129,7 +130,8 @@ def report(r: dict) -> None:
           f"(target <= 2)")
     print(f"  milliseconds, same: {spread(ms)}")
     print(f"  from the client sending the request: ticks {spread([t['ticks_from_send'] for t in tries])}"
-          f", ms {spread([round(t['ms_from_send'], 2) for t in tries])}")
+          f", ms {spread([round(t['ms_from_send'], 2) for t in tries])}; the answer came after "
+          f"{spread([round(t['ms_answer'], 2) for t in tries])} ms")
     print(f"  moving before the stop: {sum(t['moving_before'] for t in tries)}/{len(tries)}; output "
           f"held at zero for the next {SETTLED_FRAMES} frames: {sum(t['held'] for t in tries)}/"
           f"{len(tries)}; runs aborted: {sum(t['run'] == 'aborted' for t in tries)}/{len(tries)}")

@@ -115,7 +115,8 @@ def soak(args) -> dict:
         last = lateness_window(daemon, window, poll)
         last_sample = samples[-1]
         clients, churned = probe.collect(steady), _churn_result(churn)
-    return {"seconds": time.time() - begin, "first": first, "last": last,
+        log = daemon.log_path.read_text()
+    return {"log": log, "seconds": time.time() - begin, "first": first, "last": last,
             "first_sample": first_sample, "last_sample": last_sample, "samples": samples,
             "operator": operator, "clients": clients, "churn": churned}
 
@@ -157,6 +158,8 @@ def report(args, r: dict) -> None:
     print(f"  steady clients: {min(rates):.1f}-{max(rates):.1f} frames/s, closed by the daemon "
           f"{r['clients']['closed_by_daemon']}; churn: {churn['connected']} connections, "
           f"{churn['refused']} refused, {churn['closed_by_daemon']} closed by the daemon")
+    print(f"  daemon log: {len(r['log'].splitlines())} lines, {r['log'].count('Traceback')} "
+          "tracebacks")
 
 
 def main() -> None:
