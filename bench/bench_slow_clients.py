@@ -10,14 +10,19 @@ enabled, holding) serves 40 lean full-rate clients in two phases of the same run
 Each phase prints the normal clients' received rates (target: 100 Hz, as in the baseline), the
 daemon's tick lateness (ratio of p99 to the baseline phase; target about 1), its RSS sampled
 every second (target: bounded, a slow client's backlog is its bounded frame queue) and what the
-daemon says about the slow clients (frames dropped, oldest first; frames queued).
+daemon says about the slow clients (frames dropped, oldest first; frames queued). At the end
+the slow clients read again: each should be told how many frames it lost, then get the newest
+frames without a gap (or, after ~40 s of stall, uvicorn's keep-alive close, code 1011).
+`--rounds N` alternates the two phases N times (the machine's other load falls on both).
 
     .venv/bin/python bench/bench_slow_clients.py [--seconds 60] [--clients 40] [--slow 10]
+                                                 [--rounds 1]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 
@@ -60,23 +65,27 @@ def resumed_stream(seqs: list) -> dict:
     """What a slow client got once it read again: the daemon's last drop notice, the frames
     missing from its stream, and whether the frames after the notice run without a gap (the
     oldest were dropped, so what follows the notice is the newest, up to the live stream)."""
-    notices = [i for i, s in enumerate(seqs) if isinstance(s, tuple)]
+    notices = [i for i, s in enumerate(seqs) if isinstance(s, tuple) and s[0] == "dropped"]
     numbers = [s for s in seqs if not isinstance(s, tuple)]
-    after = [s for s in seqs[notices[-1] + 1:]] if notices else []
+    after = [s for s in seqs[notices[-1] + 1:] if not isinstance(s, tuple)] if notices else []
+    closed = [s[1] for s in seqs if isinstance(s, tuple) and s[0] == "closed"]
     return {"told": seqs[notices[-1]][1] if notices else 0,
+            "close_code": closed[0] if closed else None,
             "missing": sum(b - a - 1 for a, b in zip(numbers, numbers[1:])),
             "after_notice": len(after),
             "contiguous_after_notice": all(b == a + 1 for a, b in zip(after, after[1:]))}
 
 
-def run(seconds: float, clients: int, slow: int, queue: int | None = None) -> dict:
-    """Both phases on one daemon: the baseline (no slow clients), then with `slow` of them."""
+def run(seconds: float, clients: int, slow: int, queue: int | None = None,
+        rounds: int = 1) -> dict:
+    """`rounds` pairs of phases on one daemon: the baseline (no slow clients), then with `slow`
+    of them. Alternating them spreads the machine's other load over both."""
     with tempfile.TemporaryDirectory() as tmp, probe.DaemonProcess(tmp) as daemon:
         daemon.post("/api/driver/enable")
-        baseline = phase(daemon, seconds, clients, 0)
-        loaded = phase(daemon, seconds, clients, slow, queue)
+        pairs = [{"baseline": phase(daemon, seconds, clients, 0),
+                  "slow": phase(daemon, seconds, clients, slow, queue)} for _ in range(rounds)]
         log = daemon.log_path.read_text()
-    return {"baseline": baseline, "slow": loaded, "log": log}
+    return {"rounds": pairs, "log": log}
 
 
 def _mib(values) -> str:
@@ -104,17 +113,26 @@ def describe(name: str, p: dict) -> None:
                 and r["contiguous_after_notice"]]
         print(f"  reading again, {len(told)}/{len(p['resumed'])} were told exactly how many "
               f"frames they lost and then got the newest without a gap "
-              f"({min(r['after_notice'] for r in p['resumed'])}+ frames after the notice)")
+              f"({min(r['after_notice'] for r in p['resumed'])}+ frames after the notice); "
+              f"closed by the daemon's side (keep-alive ping unanswered): "
+              f"{sum(r['close_code'] is not None for r in p['resumed'])}, codes "
+              f"{sorted({r['close_code'] for r in p['resumed'] if r['close_code']})}")
 
 
 def report(r: dict) -> None:
-    base, slow = r["baseline"], r["slow"]
-    describe("baseline, no slow clients", base)
-    describe(f"with {len(slow['slow'])} clients that never read", slow)
-    b99, s99 = base["loop"]["lateness_ms"]["p99"], slow["loop"]["lateness_ms"]["p99"]
-    print(f"ratio of tick lateness p99 to the baseline phase: {s99 / b99:.2f}; of the slowest "
-          f"normal client's rate: {min(slow['rates']) / min(base['rates']):.3f}; RSS growth "
-          f"over the slow phase {(slow['rss'][-1] - slow['rss'][0]) / 2**20:+.1f} MiB")
+    ratios = []
+    for k, pair in enumerate(r["rounds"], 1):
+        base, slow = pair["baseline"], pair["slow"]
+        describe(f"round {k}, baseline, no slow clients", base)
+        describe(f"round {k}, with {len(slow['slow'])} clients that never read", slow)
+        b99, s99 = base["loop"]["lateness_ms"]["p99"], slow["loop"]["lateness_ms"]["p99"]
+        ratios.append(s99 / b99)
+        print(f"  ratio of tick lateness p99 to the baseline phase: {s99 / b99:.2f}; of the "
+              f"slowest normal client's rate: {min(slow['rates']) / min(base['rates']):.3f}; "
+              f"RSS growth over the slow phase "
+              f"{(slow['rss'][-1] - slow['rss'][0]) / 2**20:+.1f} MiB")
+    print(f"median ratio of p99 lateness, slow phase to baseline, over {len(ratios)} rounds: "
+          f"{statistics.median(ratios):.2f} (target about 1)")
     print(f"daemon log: {len(r['log'].splitlines())} lines, "
           f"{r['log'].count('Traceback')} tracebacks")
 
@@ -126,9 +144,10 @@ def main() -> None:
     parser.add_argument("--slow", type=int, default=10, help="clients that never read")
     parser.add_argument("--queue", type=int, help="the slow clients' ?queue= (default: the "
                         "daemon's)")
+    parser.add_argument("--rounds", type=int, default=1, help="pairs of phases, alternated")
     args = parser.parse_args()
     print(f"machine: {probe.machine()}", flush=True)
-    report(run(args.seconds, args.clients, args.slow, args.queue))
+    report(run(args.seconds, args.clients, args.slow, args.queue, args.rounds))
 
 
 if __name__ == "__main__":

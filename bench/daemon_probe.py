@@ -155,7 +155,7 @@ def stall(url: str, n: int) -> list[socket.socket]:
 
 def drain(socks: list[socket.socket], seconds: float) -> list[list]:
     """Read stalled clients for `seconds`: per client, every frame's seq in order, with
-    ("dropped", total) where the daemon's drop notices came."""
+    ("dropped", total) where the daemon's drop notices came and ("closed", code) for a close."""
     selector = selectors.DefaultSelector()
     for sock in socks:
         client = _Client(b"")
@@ -224,6 +224,10 @@ class _Client:
         for opcode, payload in _frames(self.buffer):
             if opcode == 0x9:   # uvicorn closes a client that does not answer its pings
                 _send_control(sock, 0xA, payload)
+                continue
+            if opcode == 0x8:
+                if self.seqs is not None:
+                    self.seqs.append(("closed", int.from_bytes(payload[:2], "big")))
                 continue
             wall = _number(payload, b'"wall":')
             if wall is None:

@@ -15,7 +15,8 @@ SECONDS, QUEUE = 3.0, 20
 
 def test_slow_clients_lose_their_oldest_frames_and_cost_the_others_nothing():
     result = bench_slow_clients.run(SECONDS, clients=10, slow=3, queue=QUEUE)
-    base, slow = result["baseline"], result["slow"]
+    [pair] = result["rounds"]
+    base, slow = pair["baseline"], pair["slow"]
     for phase in (base, slow):   # the normal clients keep receiving, none is dropped
         assert len(phase["rates"]) == 10 and phase["closed_by_daemon"] == 0
         assert min(phase["rates"]) >= 50.0           # of 100 frames/s, with room for a busy machine
