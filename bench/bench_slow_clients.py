@@ -42,19 +42,21 @@ def phase(daemon: probe.DaemonProcess, seconds: float, clients: int, slow: int,
     children = probe.spawn_clients(daemon.ws_url, clients, start, end)
     time.sleep(max(0.0, start - time.time()))
     daemon.post("/api/loop/reset-stats")
+    cpu0, t0 = probe.cpu_seconds(daemon.pid), time.monotonic()
     rss = []
     while time.time() < end - 0.5:   # the last status while every client is still connected
         rss.append(probe.rss_bytes(daemon.pid))
         status = daemon.status()
         time.sleep(min(1.0, max(0.0, end - 0.5 - time.time())))
     rss.append(probe.rss_bytes(daemon.pid))
+    cpu = (probe.cpu_seconds(daemon.pid) - cpu0) / (time.monotonic() - t0)
     received = probe.collect(children)
     resumed = [resumed_stream(seqs) for seqs in probe.drain(stalled, DRAIN_S)]
     for sock in stalled:
         sock.close()
     # The daemon's view of each client: the slow ones are those it could send little to.
     per_client = sorted(status["telemetry"]["per_client"], key=lambda c: c["sent"])
-    return {"seconds": seconds, "loop": status["loop"], "rss": rss,
+    return {"seconds": seconds, "loop": status["loop"], "rss": rss, "cpu": cpu,
             "rates": [n / seconds for n in received["counts"]],
             "closed_by_daemon": received["closed_by_daemon"],
             "slow": per_client[:slow], "subscribed": status["telemetry"]["clients"],
@@ -97,7 +99,8 @@ def describe(name: str, p: dict) -> None:
     rates, rss = p["rates"], p["rss"]
     every = max(1, len(rss) // 6)
     print(f"{name}: {len(rates)} normal clients received {min(rates):.1f}-{max(rates):.1f} "
-          f"frames/s (closed by the daemon: {p['closed_by_daemon']})")
+          f"frames/s (closed by the daemon: {p['closed_by_daemon']}); clients subscribed "
+          f"{p['subscribed']}; daemon CPU {p['cpu'] * 100:.1f} % of one core")
     print(f"  tick lateness p99 {late['p99']:.3f} ms, mean {late['mean']:.3f} ms, max "
           f"{late['max']:.2f} ms over {late['count']} ticks; late ticks {loop['late_ticks']}, "
           f"overruns {loop['overruns']}")
