@@ -106,6 +106,11 @@ async def measure(url: str, ws_url: str, auth: dict, tries: int, clients: int,
     try:
         async with httpx.AsyncClient(base_url=url, timeout=10) as http:
             await telemetry.wait_for(lambda fs: len(fs) > 10)
+            deadline = time.monotonic() + 30
+            while (await http.get("/api/status")).json()["telemetry"]["clients"] <= clients:
+                if time.monotonic() > deadline:   # every client connected before the first try
+                    raise TimeoutError(f"{clients} clients did not connect within 30 s")
+                await asyncio.sleep(0.1)
             for _ in range(tries):
                 results.append(await one_try(http, auth, telemetry, rng))
             clients_seen = (await http.get("/api/status")).json()["telemetry"]["clients"]
