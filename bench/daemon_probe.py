@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import platform
@@ -217,13 +218,14 @@ class _Client:
     def __init__(self, rest: bytes, closes_at: float = float("inf")) -> None:
         self.buffer, self.closes_at = bytearray(rest), closes_at
         self.frames, self.last_seq, self.dropped = 0, None, 0
-        self.seqs: list[int] | None = None   # every seq and drop notice, when asked for
+        self.seqs: list | None = None   # every seq, drop notice and close, when asked for
 
     def take(self, sock: socket.socket, data: bytes, now: float, window, latencies) -> None:
         self.buffer += data
         for opcode, payload in _frames(self.buffer):
             if opcode == 0x9:   # uvicorn closes a client that does not answer its pings
-                _send_control(sock, 0xA, payload)
+                with contextlib.suppress(OSError):   # unless it has closed already
+                    _send_control(sock, 0xA, payload)
                 continue
             if opcode == 0x8:
                 if self.seqs is not None:
@@ -324,10 +326,8 @@ def _leave(selector, key, stats: dict, polite: bool) -> None:
     stats["frames"] += key.data.frames
     selector.unregister(key.fileobj)
     if polite:
-        try:
+        with contextlib.suppress(OSError):
             _send_control(key.fileobj, 0x8, (1000).to_bytes(2, "big"))
-        except OSError:
-            pass
     key.fileobj.close()
 
 
