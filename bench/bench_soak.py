@@ -14,13 +14,16 @@ the end one, same run), runs done/aborted, client counts, REST server errors.
 from __future__ import annotations
 
 import argparse
+import collections
 import itertools
 import json
+import re
 import tempfile
 import time
 
 import daemon_probe as probe
 
+SETTLED_RAD = 0.05   # swing below which the next maneuver may start
 MANEUVERS = ({"kind": "translate", "x_m": 0.4}, {"kind": "rotate", "gamma_rad": 0.8},
              {"kind": "combined", "x_m": 0.4, "gamma_rad": 0.8})
 
@@ -53,6 +56,9 @@ class Operator:
         last = run["last"]
         if last is not None and last["recording"] == self.last_recording:
             self._finished(last)
+        sample = status["sample"]
+        if max(abs(sample["phi"]), abs(sample["theta"])) > SETTLED_RAD:
+            return   # as an operator would: let the load settle before the next move
         if status["stop"]["latched"]:
             self._call("post", "/api/reset")
             self.rearmed += 1
@@ -89,6 +95,9 @@ def lateness_window(daemon: probe.DaemonProcess, seconds: float, poll) -> dict:
 
 def soak(args) -> dict:
     with tempfile.TemporaryDirectory() as tmp, probe.DaemonProcess(tmp) as daemon:
+        response = daemon.http.put("/api/controller", headers=daemon.auth,
+                                   json={"name": args.controller, "params": {}})
+        response.raise_for_status()
         begin = time.time()
         end = begin + args.seconds
         steady = probe.spawn_clients(daemon.ws_url, args.clients, begin + 2.0, end, processes=1)
@@ -137,7 +146,8 @@ def report(args, r: dict) -> None:
     first, last = r["first_sample"], r["last_sample"]
     rss_max = max(s["rss"] for s in r["samples"])
     hours = (last["t"] - first["t"]) / 3600
-    print(f"soak of {r['seconds']:.0f} s ({args.clients} steady clients, {args.churn} churning)")
+    print(f"soak of {r['seconds']:.0f} s under {args.controller} ({args.clients} steady clients, "
+          f"{args.churn} churning)")
     print(f"  RSS: start {first['rss'] * mib:.1f} MiB, end {last['rss'] * mib:.1f} MiB, largest "
           f"{rss_max * mib:.1f} MiB; growth {(last['rss'] - first['rss']) * mib:+.1f} MiB "
           f"({(last['rss'] - first['rss']) * mib / max(hours, 1e-9):+.1f} MiB/h)")
@@ -149,10 +159,14 @@ def report(args, r: dict) -> None:
     p99_0, p99_1 = r["first"]["lateness_ms"]["p99"], r["last"]["lateness_ms"]["p99"]
     print(f"  ratio of the last window's p99 to the first's: {p99_1 / p99_0:.2f}")
     op = r["operator"]
-    reasons = sorted(set(op.abort_reasons))
-    print(f"  runs: {op.done} done, {op.aborted} aborted{': ' + '; '.join(reasons) if reasons else ''}"
-          f"; re-armed {op.rearmed} times; REST {op.requests} commands + {op.polls} status "
-          f"polls, {op.server_errors} server errors")
+    # Reasons grouped by their words (numbers left out), one example each.
+    kinds = collections.Counter(re.sub(r"-?\d+(\.\d+)?", "#", why) for why in op.abort_reasons)
+    print(f"  runs: {op.done} done, {op.aborted} aborted; re-armed {op.rearmed} times; REST "
+          f"{op.requests} commands + {op.polls} status polls, {op.server_errors} server errors")
+    for shape, count in kinds.most_common(5):
+        example = next(why for why in op.abort_reasons
+                       if re.sub(r"-?\d+(\.\d+)?", "#", why) == shape)
+        print(f"    aborted {count}x: {example}")
     counts, churn = r["clients"]["counts"], r["churn"]
     rates = [c / (args.seconds - 2.0) for c in counts]
     print(f"  steady clients: {min(rates):.1f}-{max(rates):.1f} frames/s, closed by the daemon "
@@ -167,6 +181,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3600.0, help="duration (default 3600)")
     parser.add_argument("--clients", type=int, default=10, help="steady full-rate clients")
     parser.add_argument("--churn", type=int, default=5, help="clients connecting and leaving")
+    parser.add_argument("--controller", default="delay",
+                        help="the law the maneuvers run under (default delay: anti-swing)")
     parser.add_argument("--window", type=float, default=60.0, help="lateness window [s]")
     parser.add_argument("--sample-s", type=float, default=10.0, help="RSS/fd sampling [s]")
     args = parser.parse_args()

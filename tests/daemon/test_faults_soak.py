@@ -13,7 +13,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
 def test_a_short_soak_finishes_its_runs_and_leaks_no_connection():
-    args = argparse.Namespace(seconds=10.0, clients=4, churn=4, window=60.0, sample_s=1.0)
+    args = argparse.Namespace(seconds=10.0, clients=4, churn=4, window=60.0, sample_s=1.0,
+                              controller="delay")
     result = bench_soak.soak(args)
     operator, churn = result["operator"], result["churn"]
     assert operator.done >= 1 and operator.aborted == 0 and operator.server_errors == 0
