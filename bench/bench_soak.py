@@ -1,7 +1,8 @@
 """Soak of `antiswing daemon` on the simulated crane: does anything grow or slow down over an hour?
 
-The daemon runs maneuvers in a loop (translate, rotate, combined, each recorded; the finished
-recording is downloaded now and then and deleted, as an operator would), with steady lean
+The daemon runs maneuvers in a loop under an anti-swing law (translate, rotate, combined, each
+recorded; the next one starts once the swing is below 0.05 rad; the finished recording is
+downloaded now and then and deleted, as an operator would), with steady lean
 WebSocket clients at full rate, clients that connect and leave every few seconds (half with a
 close frame, half by dropping the connection) and the status polled once a second. Printed:
 RSS, open file handles and threads of the daemon at the start and the end (and the largest),
@@ -9,6 +10,7 @@ tick lateness over a window at the start and at the end (the start window is the
 the end one, same run), runs done/aborted, client counts, REST server errors.
 
     .venv/bin/python bench/bench_soak.py [--seconds 3600] [--clients 10] [--churn 5]
+                                         [--controller delay]
 """
 
 from __future__ import annotations
