@@ -31,6 +31,20 @@ import daemon_probe as probe
 PERIOD = probe.PERIOD_S
 CLIENT_PROCESSES = 2
 
+# Names other benchmarks import from this script (bench_bodies, bench_design,
+# bench_serial_faults); they live in daemon_probe now.
+machine, _frames, _handshake = probe.machine, probe._frames, probe.handshake
+
+
+def _pong(sock, payload: bytes) -> None:
+    probe._send_control(sock, 0xA, payload)
+
+
+def start_daemon(workdir: Path, *extra: str, **options):
+    """The daemon as (process, url, auth headers); see daemon_probe.DaemonProcess."""
+    daemon = probe.DaemonProcess(Path(workdir), *extra, **options)
+    return daemon.proc, daemon.url, daemon.auth
+
 
 # --- bare timing loops ------------------------------------------------------------------------
 async def _asyncio_loop(seconds: float) -> np.ndarray:

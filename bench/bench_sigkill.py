@@ -3,7 +3,7 @@
 Each try starts `antiswing daemon` on the simulated crane (its own process), enables the drives,
 starts a recorded maneuver with a long settle (so it is still recording), follows the telemetry
 with one WebSocket client, and after a random 1.5-4 s kills the daemon with SIGKILL. The
-recording is then read with the project's reader (`antiswing.sim.recording.read_recording`).
+recording is then read with the project's reader (`read_recording`).
 Rows lost: the last `seq` seen in the telemetry before the kill minus the last `seq` in the
 file (the recording and the telemetry share the tick counter). Target: at most 1 s of rows
 (100) lost, every file readable with its crane parameters.
@@ -50,7 +50,10 @@ def one_try(workdir: Path, after_s: float) -> dict:
         last_seen = asyncio.run(_kill_while_watching(daemon, after_s))
         daemon.proc.wait(10)
         killed_by = -daemon.proc.returncode
-    from antiswing.sim.recording import read_recording
+    try:   # the recording format moved to antiswing/recording.py on main (merge pending)
+        from antiswing.recording import read_recording
+    except ImportError:
+        from antiswing.sim.recording import read_recording
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -37,9 +37,12 @@ _stopping = False   # set by SIGTERM in a client process: report now (see `stop_
 
 # --- the daemon as a process ------------------------------------------------------------------
 class DaemonProcess:
-    """`antiswing daemon` started in `workdir`; a context manager that stops it (SIGTERM)."""
+    """`antiswing daemon` (or `command`) started in `workdir` with --port, --data-dir and
+    --token-file; a context manager that stops it (SIGTERM)."""
 
-    def __init__(self, workdir: Path, *extra: str, start_timeout_s: float = 60.0) -> None:
+    def __init__(self, workdir: Path, *extra: str, start_timeout_s: float = 60.0,
+                 command: tuple[str, ...] = (sys.executable, "-m", "antiswing.cli", "daemon")
+                 ) -> None:
         import httpx
 
         from antiswing.daemon.server import free_port
@@ -50,7 +53,7 @@ class DaemonProcess:
         self.url, self.ws_url = f"http://127.0.0.1:{port}", f"ws://127.0.0.1:{port}/api/telemetry"
         with open(self.log_path, "w") as log:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "antiswing.cli", "daemon", "--port", str(port),
+                [*command, "--port", str(port),
                  "--data-dir", str(self.data_dir), "--token-file", str(self.workdir / "token"),
                  *extra], stdout=log, stderr=subprocess.STDOUT)
         self.pid = self.proc.pid
