@@ -59,10 +59,6 @@ def build(service: CraneService, token: str, realtime: bool = True, on_start_fai
         # Building the OpenAPI document holds the GIL in pydantic-core for ~0.1 s: done now,
         # before the loop ticks, not on the first GET /openapi.json in the middle of a run.
         app.openapi()
-        # Everything built so far lives as long as the daemon: keep it out of the cyclic
-        # collector's scans, whose pauses would otherwise grow with it.
-        gc.collect()
-        gc.freeze()
         service.telemetry.bind(asyncio.get_running_loop())
         try:
             control.start()
@@ -71,6 +67,7 @@ def build(service: CraneService, token: str, realtime: bool = True, on_start_fai
                 raise
             control.error = exc
             on_start_failure()
+        _freeze_what_lives_on()
         try:
             yield
         finally:
@@ -78,6 +75,19 @@ def build(service: CraneService, token: str, realtime: bool = True, on_start_fai
             analysis.shutdown()
 
     return create_app(service, token, lifespan=lifespan), control
+
+
+def _freeze_what_lives_on() -> None:
+    """Keep everything built so far out of the cyclic collector's scans.
+
+    A full (generation 2) collection holds the GIL for as long as it walks every tracked
+    object, and the control thread waits for it: with the numba plant and the drivers loaded
+    that walk took 10-40 ms, several ticks. What exists once the first tick has run (modules,
+    the compiled kernel, the app) lives as long as the daemon, so it is frozen; only what is
+    made afterwards is scanned. Frozen after the control loop started, not before: its first
+    tick loads the kernel and the driver."""
+    gc.collect()
+    gc.freeze()
 
 
 def free_port(host: str = "127.0.0.1") -> int:
