@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench paper clean setup
+.PHONY: run test bench soak paper clean setup
 
 setup: $(STAMP)
 
@@ -20,8 +20,12 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# every benchmark but the hour-long soak (make soak)
 bench: $(STAMP)
-	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+	for b in bench/bench_*.py; do [ $$b = bench/bench_soak.py ] || $(BIN)/python $$b || exit 1; done
+
+soak: $(STAMP)
+	$(BIN)/python bench/bench_soak.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -286,8 +286,11 @@ def _telemetry_route(app: FastAPI, service: CraneService, auth: Auth) -> None:
         _small_send_buffers(ws)
         sender = asyncio.create_task(_send_frames(ws, sub))
         try:
-            while True:
-                await ws.receive_text()   # clients say nothing; this notices when they leave
+            # clients say nothing; this notices when they leave. receive(), not receive_text():
+            # a binary message is ignored like a text one (receive_text raised KeyError on it,
+            # one traceback in the log per message any client sent)
+            while (await ws.receive())["type"] != "websocket.disconnect":
+                pass
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:

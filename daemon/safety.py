@@ -160,6 +160,15 @@ class Safety:
         was, self._outside_kind = self._outside_kind, found[0] if found else None
         return found if found is not None and found[0] is not was else None
 
+    def require_inside(self, sample: Sample, action: str) -> None:
+        """Refuse a planned motion while the crane is outside a limit: the stop latched by
+        crossing it is edge-triggered, so after a reset nothing would trip again while it
+        stays outside (jogging back inside is still allowed)."""
+        found = self._outside(sample)
+        if found is not None:
+            raise SafetyError(f"cannot {action}: {found[1]}; jog back inside or wait for the "
+                              "swing to decay first")
+
     def _outside(self, s: Sample) -> tuple[StopKind, str] | None:
         lim = self.limits
         if not s.is_finite():

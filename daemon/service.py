@@ -328,6 +328,7 @@ class CraneService:
 
     def cmd_maneuver(self, req: dict) -> dict:
         sample = self._require_motion_allowed("start a maneuver")
+        self.safety.require_inside(sample, "start a maneuver")
         motion = planning.plan_maneuver(req, sample.x, sample.gamma, self.config, self.safety)
         return self._start_run(motion, req, sample)
 
@@ -335,6 +336,7 @@ class CraneService:
         """The paper's identification runs are PD-stabilised (section 3): the operator's
         controller is set aside for the run and comes back when it ends."""
         sample = self._require_motion_allowed("start an identification run")
+        self.safety.require_inside(sample, "start an identification run")
         motion = planning.plan_identification(req, sample.x, sample.gamma, self.safety)
         selected = (self.controller, self.controller_name, self.controller_params)
         self.controller, self.controller_name, self.controller_params = \

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from antiswing.config import Limits
+from antiswing.config import Limits, config_from_dict, default_config
 from antiswing.daemon.safety import Safety, StopKind
 from antiswing.drivers.base import DriverState, Sample, Status
 from antiswing.errors import InfeasibleError, SafetyError
@@ -363,3 +363,40 @@ def test_crane_change_at_rest_or_with_the_drives_off_is_applied(tmp_path):
     off, during_jog = run(scenario())
     assert off.status_code == 200 and off.json()["cable_length_m"] == 0.7
     assert during_jog.status_code == 409 and "jog" in during_jog.json()["error"]
+
+
+def test_after_a_reset_no_move_starts_while_the_swing_is_still_beyond_its_limit(tmp_path):
+    """The swing stop is edge-triggered: reset while the load still swings beyond
+    swing_max_rad, and nothing would trip again; so a planned move is refused until the swing
+    is back inside."""
+    data = default_config().to_dict()
+    data["limits"] = {"swing_max_rad": 0.05}
+    # a swing encoder reading 0.1 rad off: the measured swing stays beyond the limit
+    data["effects"] = {"sensor_offset:phi": {"offset": 0.1}}
+    service = make_service(tmp_path, config=config_from_dict(data), start={"x": 0.5})
+
+    async def scenario():
+        async with api(service) as client:
+            await ticks(service, 2)
+            latched = service.safety.describe()
+            await client.post("/api/reset", headers=AUTH)
+            enabled = await client.post("/api/driver/enable", headers=AUTH)
+            assert enabled.status_code == 200, enabled.text
+            move = await client.post("/api/maneuver", headers=AUTH,
+                                     json={"kind": "translate", "x_m": 0.2})
+            ident = await client.post("/api/identify", headers=AUTH, json={"axes": ["x"]})
+            return latched, move, ident, service.runs.active
+
+    latched, move, ident, active = run(scenario())
+    assert latched["kind"] == "protective" and "swing" in latched["reason"]
+    for refused in (move, ident):
+        assert refused.status_code == 409, refused.text
+        assert "beyond swing_max_rad" in refused.json()["error"]
+    assert active is None
+
+
+def test_require_inside_names_the_limit():
+    safety = Safety(Limits(x_min_m=0.05, x_max_m=1.2))
+    with pytest.raises(SafetyError, match="x = 1.5000 m outside"):
+        safety.require_inside(Sample(0.0, 1.5, 0.0, 0.0, 0.0, 0.9, Status(0)), "start a maneuver")
+    safety.require_inside(Sample(0.0, 0.5, 0.0, 0.0, 0.0, 0.9, Status(0)), "start a maneuver")

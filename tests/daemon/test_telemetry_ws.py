@@ -137,3 +137,22 @@ def test_slowest_rate_is_a_frame_every_ten_seconds():
     assert hub.subscribe(0.1).every == 1000 and hub.subscribe(100.0).every == 1
     with pytest.raises(ValueError, match="rate must be in \\[0.1, 100\\] Hz"):
         hub.subscribe(0.09)
+
+
+def test_messages_from_a_client_are_ignored_without_a_traceback(tmp_path, caplog):
+    """A binary message made receive_text() raise: one 49-line traceback per message, from
+    anyone who may connect. Whatever a client sends is now ignored and it keeps its stream."""
+    service = make_service(tmp_path, clock=RealClock())
+    with BackgroundServer(service, TOKEN) as server:
+        url = server.url.replace("http", "ws") + "/api/telemetry?rate=50"
+
+        async def chatty():
+            async with websockets.connect(url) as ws:
+                for message in (b"\x00\xff binary", "text", b""):
+                    await ws.send(message)
+                return [json.loads(await asyncio.wait_for(ws.recv(), 2)) for _ in range(10)]
+
+        with caplog.at_level("ERROR"):
+            frames = asyncio.run(chatty())
+    assert len(frames) == 10 and all("seq" in f for f in frames)
+    assert not [r for r in caplog.records if r.levelname == "ERROR"], caplog.text
