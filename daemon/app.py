@@ -328,14 +328,39 @@ def _small_send_buffers(ws: WebSocket) -> None:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
 
 
+# A client whose socket has taken nothing for this long is cut off. uvicorn's keep-alive fails
+# such a client after 20-40 s, but only by a graceful close queued behind the unsent frames, which
+# a client that never reads never receives: the connection, its subscription and its share of
+# the encoding work would stay for good. A stall shorter than this only costs the client its
+# oldest frames, and a {"dropped": total} when it reads again.
+STALLED_SEND_S = 20.0
+
+
 async def _send_frames(ws: WebSocket, sub) -> None:
     send = ws.send_bytes if sub.fmt == "msgpack" else ws.send_text
+
+    async def send_or_cut(data) -> None:
+        try:
+            await asyncio.wait_for(send(data), STALLED_SEND_S)
+        except asyncio.TimeoutError:
+            _abort(ws)
+            raise
+
     while True:
         batch = await sub.next_batch()
         if sub.dropped != sub.reported_dropped:
             sub.reported_dropped = sub.dropped
-            await send(encode({"dropped": sub.dropped}, sub.fmt))
+            await send_or_cut(encode({"dropped": sub.dropped}, sub.fmt))
         for data in batch:
-            await send(data)
+            await send_or_cut(data)
             sub.sent += 1
+
+
+def _abort(ws: WebSocket) -> None:
+    """Drop the connection at once (its unsent bytes too): the receive loop then sees the
+    disconnect and the subscription ends."""
+    protocol = getattr(getattr(ws, "_receive", None), "__self__", None)
+    transport = getattr(protocol, "transport", None)
+    if transport is not None:
+        transport.abort()
 

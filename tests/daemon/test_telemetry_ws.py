@@ -156,3 +156,26 @@ def test_messages_from_a_client_are_ignored_without_a_traceback(tmp_path, caplog
             frames = asyncio.run(chatty())
     assert len(frames) == 10 and all("seq" in f for f in frames)
     assert not [r for r in caplog.records if r.levelname == "ERROR"], caplog.text
+
+
+def test_a_client_that_takes_nothing_for_long_is_cut_off_and_its_subscription_ends(
+        tmp_path, monkeypatch):
+    """uvicorn's keep-alive closed such a client only behind its unsent frames, which it never
+    read: the subscription stayed for good (counted in status, its frames encoded and dropped)."""
+    from antiswing.daemon import app as app_module
+
+    monkeypatch.setattr(app_module, "STALLED_SEND_S", 1.0)
+    service = make_service(tmp_path, clock=RealClock())
+    with BackgroundServer(service, TOKEN) as server:
+        sock = stall(server.host, server.port, "/api/telemetry?queue=20")
+        deadline = time.monotonic() + 15
+        seen = 0
+        while time.monotonic() < deadline:
+            clients = service.telemetry.describe()["clients"]
+            seen = max(seen, clients)
+            if seen and clients == 0:
+                break
+            time.sleep(0.1)
+        left = service.telemetry.describe()["clients"]
+        sock.close()
+    assert seen == 1 and left == 0
