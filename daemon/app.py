@@ -318,8 +318,7 @@ def _small_send_buffers(ws: WebSocket) -> None:
     transport, so it is reached through uvicorn's protocol object when it is there; without it
     the daemon still works, only with the kernel's (larger) buffering.
     """
-    protocol = getattr(getattr(ws, "_receive", None), "__self__", None)
-    transport = getattr(protocol, "transport", None)
+    transport = _transport(ws)
     if transport is None:
         return
     transport.set_write_buffer_limits(high=SEND_BUFFER_BYTES)
@@ -359,8 +358,14 @@ async def _send_frames(ws: WebSocket, sub) -> None:
 def _abort(ws: WebSocket) -> None:
     """Drop the connection at once (its unsent bytes too): the receive loop then sees the
     disconnect and the subscription ends."""
-    protocol = getattr(getattr(ws, "_receive", None), "__self__", None)
-    transport = getattr(protocol, "transport", None)
+    transport = _transport(ws)
     if transport is not None:
         transport.abort()
+
+
+def _transport(ws: WebSocket):
+    """The connection's asyncio transport, reached through uvicorn's protocol object (ASGI does
+    not expose it); None under another server."""
+    protocol = getattr(getattr(ws, "_receive", None), "__self__", None)
+    return getattr(protocol, "transport", None)
 
