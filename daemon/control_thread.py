@@ -13,26 +13,17 @@ async; a serial driver awaits its replies).
 from __future__ import annotations
 
 import asyncio
-import os
 import sys
 import threading
 
 from antiswing.daemon.service import CraneService
 from antiswing.errors import DriverError
+from antiswing.realtime import request_fifo
 
 SWITCH_INTERVAL_S = 0.0005
 
 
 REALTIME_PRIORITY = 10   # SCHED_FIFO level: above every ordinary process, below kernel threads
-
-
-def _realtime_priority() -> bool:
-    """Ask for SCHED_FIFO for the calling thread; False where it is not permitted."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-    except (AttributeError, PermissionError, OSError):
-        return False
-    return True
 
 
 class ControlThread:
@@ -59,7 +50,7 @@ class ControlThread:
             raise self.error
 
     def _main(self) -> None:
-        self.service.realtime = self.want_realtime and _realtime_priority()
+        self.service.realtime = self.want_realtime and request_fifo(REALTIME_PRIORITY)
         try:
             asyncio.run(self.service.run())
         except BaseException as exc:   # reported to start() / stop(); the driver is safe already

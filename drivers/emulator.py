@@ -25,6 +25,7 @@ import numpy as np
 from antiswing.config import CraneConfig, default_config
 from antiswing.drivers import protocol as wire
 from antiswing.errors import DriverError, InputError
+from antiswing.realtime import request_fifo
 from antiswing.sim.crane_model import CraneModel
 from antiswing.sim.effects import EffectSpec
 from antiswing.sim.plant import CONTROL_DT, Plant
@@ -283,10 +284,7 @@ class BoardEmulator:
 
     def _ask_realtime(self) -> None:
         if self.realtime:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-            except (AttributeError, OSError):
-                self.realtime = False
+            self.realtime = request_fifo(REALTIME_PRIORITY)
 
     def _timeout(self, next_tick: float) -> float | None:
         """Until the next period or the watchdog's expiry, less the selector's early wake."""

@@ -28,6 +28,7 @@ import tty
 
 from antiswing.drivers import protocol as wire
 from antiswing.errors import DriverError
+from antiswing.realtime import request_fifo
 
 REALTIME_PRIORITY = 12   # above the board emulator (11) and the daemon's control thread (10)
 
@@ -234,10 +235,7 @@ class FaultProxy:
     # --- the forwarding thread ---------------------------------------------------------------
     def _run(self) -> None:
         if self.realtime:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-            except (AttributeError, OSError):
-                self.realtime = False
+            self.realtime = request_fifo(REALTIME_PRIORITY)
         fds = self._fds
         selector = selectors.DefaultSelector()
         routes = self._routes(selector)

@@ -21,7 +21,7 @@ def register(subparsers) -> None:
                     "stdout (use it as `antiswing daemon --driver serial --device PATH`), then "
                     "runs until SIGINT or SIGTERM.")
     parser.add_argument("--config", metavar="P.json", help="crane parameter file (docs/formats.md §1; "
-                        "default: the default crane of docs/formats.md)")
+                        "default: the example crane of docs/formats.md)")
     parser.add_argument("--effects", default="", metavar="LIST",
                         help="plant effects NAME[:AXIS],… (docs/formats.md §4)")
     parser.add_argument("--sensors", choices=("ideal", "realistic"), default="realistic",

@@ -25,7 +25,7 @@ def register(subparsers) -> None:
     parser.add_argument("--device", help="serial device of the interface board (--driver serial)")
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
-    parser.add_argument("--config", help="crane parameter file (default: the default crane of docs/formats.md)")
+    parser.add_argument("--config", help="crane parameter file (default: the example crane of docs/formats.md)")
     parser.add_argument("--data-dir", help="recordings folder "
                         "(default $XDG_DATA_HOME/antiswing or ~/.local/share/antiswing)")
     parser.add_argument("--token-file", help="token file (default "

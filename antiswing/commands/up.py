@@ -32,7 +32,7 @@ def register(subparsers) -> None:
     add_console_options(parser)
     parser.add_argument("--api-port", type=int, default=8000,
                         help="the daemon's TCP port on 127.0.0.1 (default 8000)")
-    parser.add_argument("--config", help="crane parameter file (default: the default crane of docs/formats.md)")
+    parser.add_argument("--config", help="crane parameter file (default: the example crane of docs/formats.md)")
     parser.add_argument("--effects", default="", help="extra plant effects NAME[:AXIS],…")
     parser.add_argument("--data-dir", help="recordings folder (default: the daemon's)")
     parser.add_argument("--token-file", help="token file (default: the daemon's)")
