@@ -227,15 +227,21 @@ def test_a_csv_with_a_bad_row_is_refused_with_line_and_column_and_nothing_stored
     assert names() == stored
 
 
+def put_recording(daemon, name: str, seconds: float) -> str:
+    """A `seconds` run of the same crane, simulated and put in the daemon's folder as `name`."""
+    config = default_config()
+    columns = synth.generate(config, parse_effects(HIDDEN), seconds=seconds, seed=2)
+    folder = daemon.root / "recordings"
+    folder.mkdir(exist_ok=True)      # the daemon makes it at its first run's end
+    write_recording(folder / f"{name}.csv", columns, config,
+                    {"kind": "identify"})
+    return name
+
+
 @pytest.fixture(scope="module")
 def long_recording(daemon) -> str:
-    """A LONG_S run of the same crane put in the daemon's folder: its diagnose takes most of
-    a minute on a quiet machine, far longer than this short run's."""
-    config = default_config()
-    columns = synth.generate(config, parse_effects(HIDDEN), seconds=LONG_S, seed=2)
-    write_recording(daemon.root / "recordings" / "long-run.csv", columns, config,
-                    {"kind": "identify"})
-    return "long-run"
+    """A LONG_S run: its diagnose takes most of a minute on a quiet machine."""
+    return put_recording(daemon, "long-run", LONG_S)
 
 
 def newest_job(daemon) -> dict:
@@ -261,7 +267,12 @@ def children(pid: int) -> set[int]:
 # ended in all three tries (the fresh-clone CI run of 2026-12-21).
 @pytest.mark.exclusive
 def test_cancelling_a_diagnose_stops_its_worker_and_frees_the_page_at_once(
-        page, daemon, recorded, long_recording):
+        page, daemon, long_recording):
+    # a short recording for the compare after the cancel, simulated, not run by clicks: this
+    # test runs alone (the suite's exclusive part), where an identification run's 40 s of
+    # setup would be 40 s more of the whole suite
+    short = put_recording(daemon, "short-run", IDENT_S)
+    page.get_by_text("Model", exact=True).click()
     click(page, "Refresh")
     choose(page, "Recording to model", long_recording)
     tried = []       # (the job's state after the cancel, what the page said): on failure
@@ -290,7 +301,7 @@ def test_cancelling_a_diagnose_stops_its_worker_and_frees_the_page_at_once(
         assert state["state"] == "done" and "job " + job["job"] not in said, (state, said)
     stopped = workers - children(daemon.proc.pid)
     assert len(stopped) == 1, (workers, stopped, tried)   # its worker process was stopped
-    choose(page, "Recording to model", recorded)
+    choose(page, "Recording to model", short)
     click(page, "Compare")          # usable at once: the next job runs
     wait_for(lambda: "predict: done" in text(page), "a compare after the cancel", SLOW_S)
 
