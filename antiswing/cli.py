@@ -80,7 +80,12 @@ def print_json(document) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, left_over = parser.parse_known_args(argv)
+    late_positionals = getattr(args, "late_positionals", None)
+    if left_over and late_positionals and not any(w.startswith("-") for w in left_over):
+        late_positionals(args, left_over)
+    elif left_over:
+        parser.error(f"unrecognized arguments: {' '.join(left_over)}")
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2

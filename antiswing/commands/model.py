@@ -61,7 +61,17 @@ def register(subparsers) -> None:
                              "(default 60: an identification run needs about a minute)")
     excite.add_argument("--seed", type=int, default=0, metavar="N",
                         help="seed of the encoder noise, a non-negative integer")
-    parser.set_defaults(func=run)
+    parser.set_defaults(func=run, late_positionals=_late_recordings)
+
+
+def _late_recordings(args: argparse.Namespace, words: list[str]) -> None:
+    """Recordings named after an option (`model diagnose --auto REC.csv`): argparse gives
+    the optional positionals nothing when an option comes between them and the action, and
+    leaves the recordings over as unrecognised."""
+    paths = [Path(word) for word in words]
+    if args.recording is None:
+        args.recording = paths.pop(0)
+    args.more.extend(paths)
 
 
 def _progress(message: str) -> None:

@@ -163,3 +163,24 @@ def test_excite_help_states_the_bound_on_seconds(capsys):
     with pytest.raises(SystemExit):
         main(["model", "--help"])
     assert "5-600 s" in " ".join(capsys.readouterr().out.split())
+
+
+# --- recordings named after the options -----------------------------------------------------------
+
+def test_recordings_may_follow_the_options(capsys, excited):
+    """`model compare --json REC.csv REC2.csv` reads as `model compare REC.csv REC2.csv --json`
+    (argparse alone left the recordings after an option unrecognised)."""
+    run, planar = excited / "run.csv", excited / "planar.csv"
+    assert main(["model", "compare", str(run), str(planar), "--json"]) == 0
+    before = json.loads(capsys.readouterr().out)
+    assert main(["model", "compare", "--json", str(run), "--horizon", "1", str(planar)]) == 0
+    after = json.loads(capsys.readouterr().out)
+    assert after["fit_percent"] == before["fit_percent"]
+    assert len(after["recordings"]) == 2
+
+
+def test_an_unknown_option_after_the_recording_is_still_refused(capsys, excited):
+    with pytest.raises(SystemExit) as stop:
+        main(["model", "compare", "--json", str(excited / "run.csv"), "--bogus"])
+    assert stop.value.code == 2
+    assert "unrecognized arguments: " in capsys.readouterr().err
