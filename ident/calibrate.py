@@ -20,13 +20,13 @@ from scipy.stats import chi2
 
 from antiswing.config import CraneConfig
 from antiswing.errors import IdentificationError
-from antiswing.ident.base_params import (AXES, NOT_FITTED, BaseFree, BaseParam, base_params,
-                                         consistent_with_start, direction_notes,
+from antiswing.ident.base_params import (AXES, CONSISTENT, NOT_FITTED, BaseFree, BaseParam,
+                                         base_params, consistent_with_start, direction_notes,
                                          measures_cable, moving_channels, one_way_notes,
                                          speed_range_notes, unobservable, weakly_determined)
-from antiswing.ident.diagnose import fold_of
-from antiswing.ident.drives import (DRIVES, Choice, drive_builder, implausible, not_used,
-                                    without_drive_effects)
+from antiswing.ident.diagnose import fold_of, paired_t, reduction
+from antiswing.ident.drives import (DRIVE_EFFECTS, DRIVES, Choice, drive_builder, implausible,
+                                    not_used, without_drive_effects)
 from antiswing.ident.fitting import equation_system, refine, solve_equation_step, spread_out
 from antiswing.ident.objective import Objective, channel_spread, normalised_error
 from antiswing.ident.predict import (DEFAULT_HORIZON_S, Windows, channel_dict, fit_percent,
@@ -198,6 +198,47 @@ def held_out_error(series: Sequence[Series], config: CraneConfig, kind: str, hor
     return (normalised_error(float(test.cost(result.theta[None])[0]) / len(series)),
             dict(zip(result.free.names, result.theta)),
             implausible(series, result.free.config_at(result.theta)))
+
+
+def file_values_check(series: Series, horizon_s: float) -> dict | None:
+    """Whether the parameter file's own values are what a model fails on: the base parameters
+    of a force drive fitted on one half of the windows and scored on the other, both ways,
+    against the file's values on the same windows (diagnose's cross-validation). None when the
+    file names a drive type of its own (calibrate chooses among them) or nothing can be fitted.
+
+    A wrong load mass or motor gain otherwise reads to `diagnose` as an unknown force that no
+    effect explains; but calibration can also soak up a missing effect (a cable's quadratic
+    drag raises the viscous term), so the check is weighed beside the effects, not before."""
+    config = series.config
+    if any(label.partition(":")[0] in DRIVE_EFFECTS for label in config.effects):
+        return None
+    try:
+        free, _ = _observable([series], config, "force")
+    except IdentificationError:
+        return None
+    file_sse, fitted_sse, fitted = [], [], []
+    for fold in (0, 1):
+        result = _fit([series], config, free, horizon_s, None, fold=fold,
+                      evaluations=MAX_EVALUATIONS // 2)
+        test = _Recording(series, result.free, horizon_s, fold=1 - fold)
+        sse = test.window_sse(np.stack([result.free.values(), result.theta]))
+        file_sse.append(sse[0])
+        fitted_sse.append(sse[1])
+        fitted.append(result)
+    before, after = np.concatenate(file_sse), np.concatenate(fitted_sse)
+    return {"error_reduction": reduction(after, before), "paired_t": paired_t(after, before),
+            "fold_reductions": [reduction(a, b) for a, b in zip(fitted_sse, file_sse)],
+            "changed": _changed(fitted)}
+
+
+def _changed(fits: Sequence[_Fit]) -> dict:
+    """name -> the file's value and the two folds' mean, for the estimates both folds move
+    away from the file's value by more than CONSISTENT standard errors."""
+    start = fits[0].free.values()
+    moved = np.all([np.abs(f.theta - start) > CONSISTENT * f.stderr for f in fits], axis=0)
+    return {name: {"file": float(start[i]),
+                   "fitted": float(np.mean([f.theta[i] for f in fits]))}
+            for i, name in enumerate(fits[0].free.names) if moved[i]}
 
 
 def choose_drive(series: Sequence[Series], config: CraneConfig, horizon_s: float,

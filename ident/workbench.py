@@ -9,6 +9,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from antiswing.errors import IdentificationError, InputError
+from antiswing.ident import calibrate
 from antiswing.ident import diagnose as dg
 from antiswing.ident import evidence, residuals, terms
 from antiswing.ident import series as sr
@@ -218,8 +219,11 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
     # The form of a missing term is looked for only when no effect of the vocabulary is
     # significant: the advice is then to add that effect first (a term fitted before it would
     # absorb part of it), and discovery is a third of a diagnose's time.
+    significant = any(d["significant"] for d in docs)
     missing, floor, white = unexplained_part(series, model, wins, spread, pred, error,
-                                             propose=not any(d["significant"] for d in docs))
+                                             propose=not significant)
+    file_values = (file_values_check(series, model, horizon_s)
+                   if missing is not None and not significant else None)
     return {
         "model": model.labels, "horizon_s": horizon_s, **summary,
         **({"params": params} if params else {}),
@@ -228,7 +232,8 @@ def diagnose(series: Series, specs: Sequence[EffectSpec] = (),
                     for d in docs if d["significant"]],
         "noise_floor": floor,
         "unexplained": missing,
-        "verdict": _verdict(docs, error, floor, white, horizon_s, missing),
+        "file_values": file_values,
+        "verdict": _verdict(docs, error, floor, white, horizon_s, missing, file_values),
         "residuals": {
             "resid": residuals.resid(weighted.reshape(-1, 4),
                                      series.u[wins.samples().ravel()], series.measured_names),
@@ -265,8 +270,25 @@ def unexplained_part(series: Series, model: CraneModel, wins, spread: np.ndarray
     return ux.analyse(series, model, wins, pred, ratio, propose=propose), floor, white
 
 
+def file_values_check(series: Series, model: CraneModel, horizon_s: float) -> dict | None:
+    """calibrate.file_values_check of the model as it stands (the parameter file with the
+    model's fitted effects), judged by the criterion of the effects; None for a model with
+    user terms (a parameter file holds effects only) or a drive type of the file's own."""
+    if any(spec.label.startswith("term:") for spec in model.effects):
+        return None
+    config = dataclasses.replace(series.config, effects={spec.label: dict(spec.values)
+                                                         for spec in model.effects})
+    check = calibrate.file_values_check(calibrate.with_config(series, config), horizon_s)
+    if check is None:
+        return None
+    check["significant"] = bool(check["changed"] and check["error_reduction"] >= dg.MIN_REDUCTION
+                                and min(check["fold_reductions"]) >= dg.MIN_FOLD_REDUCTION
+                                and check["paired_t"] >= dg.MIN_T)
+    return check
+
+
 def _verdict(docs: list[dict], error: float, floor: float, white: dict, horizon_s: float,
-             missing: dict | None) -> str:
+             missing: dict | None, file_values: dict | None = None) -> str:
     """The verdict in words; only a model that predicts to the noise floor (missing is None)
     is said to leave nothing but sensor noise."""
     significant = [d for d in docs if d["significant"]]
@@ -279,10 +301,18 @@ def _verdict(docs: list[dict], error: float, floor: float, white: dict, horizon_
             return (f"no effect is significant: {errors}, and the model predicts to {level}; "
                     f"what remains is the sensor noise and the restart error it causes"
                     + implausible)
+        if _file_values_first(file_values, missing):
+            return (_file_values_text(file_values) + ": calibrate first (`antiswing model "
+                    "calibrate REC.csv --out CRANE.json`), then diagnose with --config "
+                    f"CRANE.json; no effect of the vocabulary is significant, and the model "
+                    f"as it stands predicts to {level}; {_unexplained_text(missing)}"
+                    + implausible)
+        rival = ("; " + _file_values_text(file_values) + ", less than the proposed term"
+                 if file_values and file_values["significant"] else "")
         return (f"no effect of the vocabulary is significant, yet an effect the model does not "
                 f"contain is missing: {errors} and the model predicts to {level} "
                 f"(above {ux.FLOOR_MULTIPLE:g}× is not noise); {_unexplained_text(missing)}"
-                + implausible)
+                + rival + implausible)
     top = significant[0]
     name = top["effect"] + (f":{top['axis']}" if top["axis"] else "")
     text = (f"missing: {name} removes {100 * top['error_reduction']:.0f} % of the error on "
@@ -312,6 +342,23 @@ def _implausible_text(docs: list[dict], significant: list[dict]) -> str:
         return ""
     return (f"; not named, though it removes {100 * helped[0]['error_reduction']:.0f} % of the "
             f"error: {helped[0]['implausible']}")
+
+
+def _file_values_first(check: dict | None, missing: dict) -> bool:
+    """The parameter file's values are the better explanation: significant, and removing more
+    held-out error than the proposed term (or there is none)."""
+    if not (check and check["significant"]):
+        return False
+    proposal = (missing.get("proposal") or {}).get("error_reduction")
+    return proposal is None or check["error_reduction"] > proposal
+
+
+def _file_values_text(check: dict) -> str:
+    changes = ", ".join(f"{name} {c['file']:.4g} → {c['fitted']:.4g}"
+                        for name, c in check["changed"].items())
+    return (f"the parameter file's own values may be what is wrong: refitted on half the "
+            f"windows they remove {100 * check['error_reduction']:.0f} % of the error on the "
+            f"other half ({changes})")
 
 
 def _unexplained_text(missing: dict) -> str:

@@ -134,3 +134,9 @@ def test_a_faint_residual_is_said_to_be_faint_not_given_a_form(clean):
     missing = unexplained.analyse(clean, model, wins, pred, np.full(4, 3.0))
     assert max(missing["equation_excess"].values()) < unexplained.MIN_EXCESS
     assert missing["signature"].startswith("no equation's residual stands out")
+
+
+def test_cogging_is_not_put_on_the_parameter_file(cogged_doc):
+    """The file is right: refitting its values does not explain a force it lacks."""
+    assert not cogged_doc["file_values"]["significant"], cogged_doc["file_values"]
+    assert "calibrate" not in cogged_doc["verdict"]
