@@ -29,7 +29,12 @@ REQUIRED = ("t",) + CHANNELS + INPUTS
 # (0.5 Hz) and the reference (<= 0.33 Hz) untouched while averaging quantisation steps away.
 SMOOTH_WINDOW = 11
 SMOOTH_ORDER = 3
-JITTER = 0.25      # a sample interval more than 25 % off the median is a gap, not jitter
+JITTER = 0.25      # recordings analysed together: sample intervals at most 25 % apart
+# An interval over 1.5 median intervals has at least one sample missing: a gap. Shorter ones
+# are jitter (a tick late by half its period, the next one on time), and a stretch whose
+# intervals are not all within UNIFORM of the median is put on a uniform grid (_on_grid).
+GAP = 1.5
+UNIFORM = 1e-3
 MIN_SECONDS = 4.0  # two swing periods: less cannot separate swing from drive effects
 # Sample intervals the workbench can work with: rates are differences over dt, so a dt of
 # 1e-300 s overflows; beyond half a second a 2 s swing period has four samples.
@@ -138,10 +143,13 @@ def _series(columns: dict, config: CraneConfig | None, source: str,
         raise IdentificationError(f"{source}: the median sample interval is {dt:.3g} s; the "
                                   f"workbench needs {DT_RANGE[0]:g}-{DT_RANGE[1]:g} s")
     _check_effects(config, source)
-    gap_after = np.append(np.abs(steps - dt) > JITTER * dt, False)
-    L = data.pop("L", np.full(t.shape, config.crane.cable_length_m))
-    extra = {k: np.asarray(v, dtype=float) for k, v in columns.items()
-             if k not in REQUIRED and k != "L" and _numeric(v)}
+    data["L"] = data.get("L", np.full(t.shape, config.crane.cable_length_m))
+    data.update({k: np.asarray(v, dtype=float) for k, v in columns.items()
+                 if k not in REQUIRED and k != "L" and _numeric(v)
+                 and np.shape(v) == t.shape})
+    t, data, gap_after, dt = _on_grid(t, data, dt)
+    L = data.pop("L")
+    extra = {k: data.pop(k) for k in list(data) if k not in CHANNELS + INPUTS}
     y = np.stack([data[c] for c in CHANNELS], axis=1)
     measured = _measured(y, unmeasured, source)
     yd, ydd = _smoothed_rates(y, dt, gap_after)
@@ -152,6 +160,44 @@ def _series(columns: dict, config: CraneConfig | None, source: str,
     return Series(t=t, y=y, u=np.stack([data[c] for c in INPUTS], axis=1), L=L, config=config,
                   dt=dt, gap_after=gap_after, yd=yd, ydd=ydd, L_dot=L_dot, L_ddot=L_ddot,
                   extra=extra, measured=measured)
+
+
+def _on_grid(t: np.ndarray, data: dict, dt: float
+             ) -> tuple[np.ndarray, dict, np.ndarray, float]:
+    """(t, columns, gap_after, dt) with every stretch between gaps on a uniform grid: the
+    workbench integrates and differentiates over dt, and a jittered time stamp read as on the
+    grid moves a trolley at 0.3 m/s by 0.6 mm per 2 ms of jitter, far above an encoder's
+    noise. The grid's step is the mean interval inside the stretches (the median of jittered
+    intervals is off by a fraction of a percent: 4 samples in 1 000). Measurements are
+    interpolated linearly at the grid's times; each grid step takes the command of the sample
+    stamped nearest to it (the command it held over that step). A recording already on its
+    grid is kept sample for sample."""
+    steps = np.diff(t)
+    gap_after = np.append(steps > GAP * dt, False)
+    if np.all(np.abs(steps - dt) <= UNIFORM * dt):
+        return t, data, gap_after, dt
+    dt = float(steps[~gap_after[:-1]].mean())
+    times, columns, gaps = [], {name: [] for name in data}, []
+    for a, b in stretches(gap_after):
+        # as many grid points as samples where the jitter does not add up (the last one may
+        # lie past the last sample by less than half a step: held at its value)
+        kept = bool(np.all(np.abs(steps[a:b - 1] - dt) <= UNIFORM * dt))  # on its grid
+        if kept:
+            grid, nearest = t[a:b], np.arange(b - a)
+        else:
+            grid = t[a] + dt * np.arange(round((t[b - 1] - t[a]) / dt) + 1)
+            after = np.clip(np.searchsorted(t[a:b], grid), 1, max(b - a - 1, 1))
+            nearest = after - (grid - t[a:b][after - 1] < t[a:b][after] - grid)
+        for name, values in data.items():
+            part = values[a:b]
+            columns[name].append(part[nearest] if name in INPUTS or kept
+                                 else np.interp(grid, t[a:b], part))
+        times.append(grid)
+        gaps.append(np.arange(len(grid)) == len(grid) - 1)
+    gap_after = np.concatenate(gaps)
+    gap_after[-1] = False
+    return (np.concatenate(times), {name: np.concatenate(v) for name, v in columns.items()},
+            gap_after, dt)
 
 
 def _measured(y: np.ndarray, unmeasured, source: str) -> np.ndarray:
