@@ -10,9 +10,9 @@ the first tick is not a velocity jump that sets the load swinging by itself.
 
 The look-alike effects of the workbench (ident/evidence.py) differ where (39) does not go,
 so three more shapes are tabulated (Shaped): constant-speed passes (friction against speed),
-random reference steps (a drive's response to a step: a delay shifts it, a lag rounds it) and
-resonant swing-ups from small and large amplitudes followed by free decays (damping against
-drag). control/swing_margin.py scales any of them so the load's predicted swing keeps a margin
+random reference steps (a drive's response to a step: a delay shifts it, a lag rounds it,
+backlash holds it back) and resonant swing-ups to a large and a small amplitude, each followed
+by a free decay (damping against drag). control/swing_margin.py scales any of them so the load's predicted swing keeps a margin
 from the daemon's limit.
 """
 
@@ -148,13 +148,16 @@ def swing_decay(amplitudes_rad, cable_length_m: float, gravity_ms2: float, cycle
                 decay_s: float = 8.0):
     """For each target swing amplitude: move the trolley sinusoidally at the swing frequency
     for `cycles` periods, then hold for a free decay of `decay_s`. At resonance a trolley
-    amplitude A grows the linear swing by πA/L per period, so A = φ·L/(π·cycles)."""
+    amplitude A grows the linear swing by πA/L per period, so A = φ·L/(π·cycles). The rate
+    is a sine (x − x0 = A(1 − cos ω0t)): each swing-up starts and ends at rest, where a
+    cosine rate jumped to full speed at the start and to rest at the end of it, and the
+    jumps' transients outweighed the swing's own errors in a diagnosis of the run."""
     w0 = math.sqrt(gravity_ms2 / cable_length_m)
     t = np.arange(int(round(cycles * 2.0 * math.pi / w0 / SHAPE_DT))) * SHAPE_DT
     pieces = []
     for target in amplitudes_rad:
         a = target * cable_length_m / (math.pi * cycles)
-        pieces += [a * w0 * np.cos(w0 * t), np.zeros(int(round(decay_s / SHAPE_DT)))]
+        pieces += [a * w0 * np.sin(w0 * t), np.zeros(int(round(decay_s / SHAPE_DT)))]
     return _from_rates(pieces)
 
 

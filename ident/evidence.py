@@ -193,10 +193,10 @@ def _steps(axis, fitted):
                                            "size": 0.03 if axis == "x" else 0.05}}
 
 
-def _swing_amplitudes(*amplitudes):
+def _swing_amplitudes(*amplitudes, **timing):
     def request(axis, fitted):
         return {"axes": ["x"], "excitation": {"shape": "swing_decay",
-                                              "amplitudes_rad": list(amplitudes)}}
+                                              "amplitudes_rad": list(amplitudes), **timing}}
     return request
 
 
@@ -214,13 +214,16 @@ _EXPERIMENTS = {
         "step the voltage (reference steps, rich in high frequencies): a delay shifts the "
         "response unchanged, a lag rounds its start", _steps),
     frozenset({"swing_damping", "swing_drag"}): (
-        "let the load swing freely from a small and from a large amplitude: linear damping "
-        "decays at one rate, drag much faster at the large amplitude",
-        _swing_amplitudes(0.05, 0.25)),
+        "let the load swing freely from a large amplitude, then from a small one: linear "
+        "damping takes the same share of the swing each period at every amplitude, drag a "
+        "larger share of a larger swing",
+        # the large swing first: a 12-20 s run that began small never reached the large one
+        # (the swing margin scales both down alike, to 60 % of swing_max_rad at most)
+        _swing_amplitudes(0.3, 0.1, cycles=2, decay_s=5.0)),
     frozenset({"backlash", "input_delay"}): (
-        "reverse the slewing command at rest and at speed: a delay is the same every time, "
-        "backlash costs the time to cross the play, longer for a gentle command",
-        _speed_passes((0.5, 2.0), {"x": 0.04, "gamma": 0.1})),
+        "step the slewing reference back and forth from rest: a delay shifts every response "
+        "by the same time, backlash lets the motor cross the play before the jib moves and "
+        "the jib run on into it at each reversal", _steps),
     frozenset({"cable_length", "sensor_offset"}): (
         "measure the free swing period at rest: only the cable length changes it",
         _swing_amplitudes(0.15)),

@@ -81,7 +81,9 @@ def test_the_slew_is_asked_no_more_than_its_drive_gives():
 
 @pytest.mark.parametrize("shape, table", [
     ("steps", steps(0.03)),
-    ("swing_decay", swing_decay([0.1, 0.3], CRANE.cable_length_m, CRANE.gravity_ms2))])
+    ("swing_decay", swing_decay([0.1, 0.3], CRANE.cable_length_m, CRANE.gravity_ms2)),
+    # the damping-vs-drag experiment: the large swing first, a small one 5 s after it
+    ("swing_decay", swing_decay([0.3, 0.1], CRANE.cable_length_m, CRANE.gravity_ms2, 2, 5.0))])
 def test_the_separating_shapes_keep_the_margin_on_the_simulated_crane(shape, table):
     design = swing_margin.design(Shaped(MID, 0.0, "x", shape, table), CRANE, LIMIT)
     assert design.predicted_peak_rad <= TARGET + 1e-9

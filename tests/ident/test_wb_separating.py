@@ -31,10 +31,10 @@ MID = 0.625            # mid-travel of the default soft limits, where a run star
 SECONDS = 12.0
 
 
-def record(motion, hidden) -> object:
+def record(motion, hidden, seconds: float = SECONDS) -> object:
     sensors = Sensors("realistic", noise_counts=0.3, seed=1, random_phase=True)
     run = closed_loop.run(CraneModel.from_config(CONFIG, hidden), IdentificationPD(CONFIG),
-                          motion, SECONDS, sensors=sensors, start={"x": MID})
+                          motion, seconds, sensors=sensors, start={"x": MID})
     return from_columns(run.columns(cable_length=False), CONFIG, source="synthetic")
 
 
