@@ -8,13 +8,14 @@ second-order pulls of the rotating jib's frame:
 
     L φ̈ + g φ = ẍ − r γ̇² − 2L γ̇ θ̇ − L γ̈ θ        L θ̈ + g θ = −r γ̈ − 2 ẋ γ̇
 
-with r the largest radius the trolley reaches (the second-order terms taken at their worst
-sign). On the simulated crane it bounds the trolley's swing with room to spare (the paper's
-(39) designed to 0.30 rad swung 0.21 rad); under slewing alone it falls 10-15 % short of the
-simulated plant (0.30 rad predicted, 0.34 rad simulated for (41) designed alone), still
-inside the limit, the margin taking it. The paper's reference (39) at its printed
-0.6 m swings a 0.9 m pendulum by 0.27-0.34 rad on its own (its 3 s sine alone by 0.18 rad in
-steady state, and the start at speed or a fade-in excites the free swing); a swing left
+with r the largest radius the trolley reaches (the Coriolis terms taken with either sign,
+the worse kept). On the simulated crane it bounds the trolley's swing with room to spare (the
+paper's (39) designed to 0.30 rad swung 0.21 rad) and the slew's closely (its (41) designed
+alone to 0.30 rad swung 0.29 rad; with the Coriolis terms taken as their magnitude, a pull
+rectified off the swing's resonance, the prediction had been 12 % short: 0.34 rad). The
+paper's reference (39) at its printed 0.6 m swings a 0.9 m pendulum by 0.27-0.34 rad on its
+own (its 3 s sine alone by 0.18 rad in steady state, and the start at speed or a fade-in
+excites the free swing); a swing left
 over from the move to the start adds to that, and the daemon's runs reached 0.37-0.49 rad
 against a 0.5 rad limit (measured again: 0.31 rad from rest, 0.40 rad on a 0.19 rad swing
 left over from the run before). The leftover swing is added here as a free oscillation of the
@@ -91,7 +92,8 @@ def drive_gains(crane, radius: float) -> tuple[float, float]:
 def _swing_parts(motion, duration: float, crane):
     """Unit-scale swings of the reference: φ from the trolley (linear in the scale), φ from
     the slew's centripetal and Coriolis pulls and θ from the trolley's Coriolis pull
-    (quadratic), and θ from the slew's tangential acceleration (linear). The quadratic terms
+    (quadratic; each (2, N): the Coriolis pull with either sign), and θ from the slew's
+    tangential acceleration (linear). The quadratic terms
     are those of the load's motion in the rotating jib's frame (r γ̇², 2L γ̇ θ̇ + L γ̈ θ,
     2 ẋ γ̇); under slewing alone the Coriolis terms add 60 % to the centripetal pull's φ."""
     t = np.arange(int(round(duration / DT)) + 1) * DT
@@ -108,13 +110,18 @@ def _swing_parts(motion, duration: float, crane):
     theta = respond(-radius * gamma_acc)
     theta_rate = np.gradient(theta, DT)
     L = cable_length_m
-    phi_second = respond(-radius * gamma_rate ** 2
-                         - np.abs(2.0 * L * gamma_rate * theta_rate + L * gamma_acc * theta))
-    theta_second = respond(-np.abs(2.0 * x_rate * gamma_rate))
+    coriolis = 2.0 * L * gamma_rate * theta_rate + L * gamma_acc * theta
+    # each sign in turn, not |term|: the pull oscillates near the swing frequency and drives
+    # it at resonance, and its rectified magnitude did not (0.27 rad predicted against
+    # 0.32-0.34 rad simulated for (41) alone; with its sign 0.36 rad)
+    phi_second = np.stack([respond(-radius * gamma_rate ** 2 - sign * coriolis)
+                           for sign in (1.0, -1.0)])
+    theta_second = np.stack([respond(sign * 2.0 * x_rate * gamma_rate) for sign in (1.0, -1.0)])
     return respond(x_acc), phi_second, theta, theta_second
 
 
 def predicted_peak(parts, scale: float, leftover: float) -> float:
+    """The largest |φ| or |θ| at `scale`, the second-order pulls taken at their worse sign."""
     phi_x, phi_second, theta, theta_second = parts
     phi = scale * phi_x + scale * scale * phi_second
     return float(max(np.max(np.abs(phi)),

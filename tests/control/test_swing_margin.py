@@ -74,6 +74,14 @@ def test_a_gentle_shape_is_left_as_asked_and_a_swinging_load_is_refused():
         swing_margin.design(slow, CRANE, LIMIT, leftover_rad=0.31)
 
 
+def test_slewing_alone_keeps_the_margin_on_the_simulated_crane():
+    # the slew's Coriolis pull taken as its magnitude predicted 0.30 rad where the plant swung
+    # 0.34 rad (measured 2026-12-21); taken with either sign, 0.30 rad against 0.29 rad
+    design = swing_margin.design(Excitation(MID, 0.0, 24.0, ("gamma",)), CRANE, LIMIT)
+    assert design.predicted_peak_rad == pytest.approx(TARGET, abs=1e-4)
+    assert 0.9 * TARGET < peak_swing(design.motion) < TARGET
+
+
 def test_the_slew_is_asked_no_more_than_its_drive_gives():
     # (41) at 2 rad asks 5 rad/s² of the jib, 150 % of what 10 V gives at mid-jib
     assert swing_margin.accel_scale(Excitation(MID, 0.0, 24.0, ("gamma",)), CRANE) < 0.5
