@@ -42,7 +42,7 @@ def separation(hidden: str, rival: str, plain: bool) -> tuple[float | None, floa
 # measured 2026-12-21 (plain, named): see docs/workbench.md "look-alikes"
 @pytest.mark.parametrize("hidden, rival, plain_at_most, named_at_least", [
     ("rail_tilt:x", "asymmetric_friction:x", None, 10.0),           # named 27.7
-    ("backlash:gamma", "input_delay:gamma", 2.0, 4.0),              # 1.44 -> 8.5
+    ("backlash:gamma", "input_delay:gamma", 2.0, 4.0),              # 1.51 -> 8.5
     ("input_delay:gamma", "backlash:gamma", None, 5.0),             # named 14.5
     ("cable_length", "sensor_offset:phi", None, 2.5),               # named 3.5
     ("sensor_offset:phi", "cable_length", None, 4.0),               # named 8.2
