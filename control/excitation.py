@@ -12,8 +12,8 @@ The look-alike effects of the workbench (ident/evidence.py) differ where (39) do
 so three more shapes are tabulated (Shaped): constant-speed passes (friction against speed),
 random reference steps (a drive's response to a step: a delay shifts it, a lag rounds it,
 backlash holds it back) and resonant swing-ups to a large and a small amplitude, each followed
-by a free decay (damping against drag). control/swing_margin.py scales any of them so the load's predicted swing keeps a margin
-from the daemon's limit.
+by a free decay (damping against drag). control/swing_margin.py scales any of them so the
+load's predicted swing keeps a margin from the daemon's limit.
 """
 
 from __future__ import annotations

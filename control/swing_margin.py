@@ -93,9 +93,10 @@ def _swing_parts(motion, duration: float, crane):
     """Unit-scale swings of the reference: φ from the trolley (linear in the scale), φ from
     the slew's centripetal and Coriolis pulls and θ from the trolley's Coriolis pull
     (quadratic; each (2, N): the Coriolis pull with either sign), and θ from the slew's
-    tangential acceleration (linear). The quadratic terms
-    are those of the load's motion in the rotating jib's frame (r γ̇², 2L γ̇ θ̇ + L γ̈ θ,
-    2 ẋ γ̇); under slewing alone the Coriolis terms add 60 % to the centripetal pull's φ."""
+    tangential acceleration (linear). The quadratic terms are those of the load's motion in
+    the rotating jib's frame (r γ̇², 2L γ̇ θ̇ + L γ̈ θ, 2 ẋ γ̇); under slewing alone the
+    Coriolis terms more than double the centripetal pull's φ (0.15 rad alone, 0.36 rad with
+    them, for (41) at the scale that swung the plant 0.34 rad)."""
     t = np.arange(int(round(duration / DT)) + 1) * DT
     x, _, gamma, _ = motion.sample(t)
     radius = float(np.max(np.abs(x)))
@@ -112,8 +113,8 @@ def _swing_parts(motion, duration: float, crane):
     L = cable_length_m
     coriolis = 2.0 * L * gamma_rate * theta_rate + L * gamma_acc * theta
     # each sign in turn, not |term|: the pull oscillates near the swing frequency and drives
-    # it at resonance, and its rectified magnitude did not (0.27 rad predicted against
-    # 0.32-0.34 rad simulated for (41) alone; with its sign 0.36 rad)
+    # it at resonance, and its rectified magnitude did not (for (41) alone, 0.27 rad
+    # predicted against 0.34 rad simulated; with either sign 0.36 rad)
     phi_second = np.stack([respond(-radius * gamma_rate ** 2 - sign * coriolis)
                            for sign in (1.0, -1.0)])
     theta_second = np.stack([respond(sign * 2.0 * x_rate * gamma_rate) for sign in (1.0, -1.0)])
