@@ -133,7 +133,7 @@ def speed_sweep(speeds, pass_s: float = 2.0, rest_s: float = 0.5):
     return _from_rates(pieces)
 
 
-def steps(size: float, dwell_s=(0.3, 1.2), count: int = 24, seed: int = 0):
+def steps(size: float = 0.03, dwell_s=(0.3, 1.2), count: int = 24, seed: int = 0):
     """Reference steps of ±`size` held for random dwells (a random binary signal: steps are
     rich in high frequencies, and random dwells keep them off the swing's resonance), back
     at the start at the end. The rate is zero: the feedback sees each step whole."""
@@ -207,27 +207,25 @@ class Shaped:
         return self.x0, self.x0, self.gamma0 + lo, self.gamma0 + hi
 
 
+SHAPES = {"speed_sweep": speed_sweep, "steps": steps, "swing_decay": swing_decay}
+
+
 def shaped(request, axis: str, x0: float, gamma0: float, duration: float | None,
            crane) -> Shaped:
     """The Shaped reference an identify request's `excitation` ({"shape": …, its numbers};
-    docs/formats.md) asks for on `axis`, from (x0, γ0)."""
+    docs/formats.md) asks for on `axis`, from (x0, γ0). The numbers are the shape function's
+    own arguments; what the request leaves out takes that function's default (the daemon's
+    request schema reads its defaults from the same signatures)."""
     options = {key: value for key, value in request.items() if key != "shape"}
     name = request["shape"]
-    if name == "speed_sweep":
-        table = speed_sweep(options["speeds"], options.get("pass_s", 2.0))
-    elif name == "steps":
-        table = steps(options.get("size", 0.03), tuple(options.get("dwell_s", (0.3, 1.2))),
-                      options.get("count", 24), options.get("seed", 0))
-    elif name == "swing_decay":
+    if name not in SHAPES:
+        raise InputError(f"excitation.shape: unknown shape {name!r} (paper, "
+                         f"{', '.join(SHAPES)})")
+    if name == "swing_decay":
         if axis != "x":
             raise InputError("axes: a swing_decay excitation moves the trolley (x)")
-        table = swing_decay(options["amplitudes_rad"], crane.cable_length_m,
-                            crane.gravity_ms2, options.get("cycles", 3),
-                            options.get("decay_s", 8.0))
-    else:
-        raise InputError(f"excitation.shape: unknown shape {name!r} (paper, speed_sweep, "
-                         "steps, swing_decay)")
-    return Shaped(x0, gamma0, axis, name, table, duration)
+        options.update(cable_length_m=crane.cable_length_m, gravity_ms2=crane.gravity_ms2)
+    return Shaped(x0, gamma0, axis, name, SHAPES[name](**options), duration)
 
 
 class IdentificationPD(LawBase):

@@ -14,6 +14,7 @@ parse whatever it sends before being told 401.
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Annotated, Any, Literal
 
@@ -22,6 +23,7 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 from starlette.requests import ClientDisconnect
 
+from antiswing.control import excitation
 from antiswing.errors import InputError
 from antiswing.recording import NAME_PATTERN
 
@@ -74,6 +76,13 @@ class ManeuverBody(Body):
     record: RecordName | None = None
 
 
+def shape_default(shape: str, name: str):
+    """The default of the shape function's argument `name` (control/excitation.py): one
+    place for each default, which a request leaving the number out gets there too."""
+    default = inspect.signature(excitation.SHAPES[shape]).parameters[name].default
+    return list(default) if isinstance(default, tuple) else default
+
+
 class PaperExcitation(Body):
     """The paper's references (39), (41)."""
 
@@ -86,18 +95,20 @@ class SpeedSweepExcitation(Body):
     shape: Literal["speed_sweep"]
     speeds: list[bounded(0.0, 1.0, "pass speed [m/s or rad/s]", exclusive_low=True)] = Field(
         min_length=1, max_length=12)
-    pass_s: bounded(0.2, 20.0, "time at each speed, each way [s]") = 2.0
+    pass_s: bounded(0.2, 20.0, "time at each speed, each way [s]") = shape_default(
+        "speed_sweep", "pass_s")
 
 
 class StepsExcitation(Body):
     """Reference steps of ±size held for random dwells (a drive's step response)."""
 
     shape: Literal["steps"]
-    size: bounded(0.0, 0.2, "step size [m or rad]", exclusive_low=True) = 0.03
+    size: bounded(0.0, 0.2, "step size [m or rad]", exclusive_low=True) = shape_default(
+        "steps", "size")
     dwell_s: Annotated[list[bounded(0.1, 5.0, "dwell [s]")],
-                       Field(min_length=2, max_length=2)] = [0.3, 1.2]
-    count: Annotated[int, Field(ge=2, le=400)] = 24
-    seed: Annotated[int, Field(ge=0, le=2 ** 31)] = 0
+                       Field(min_length=2, max_length=2)] = shape_default("steps", "dwell_s")
+    count: Annotated[int, Field(ge=2, le=400)] = shape_default("steps", "count")
+    seed: Annotated[int, Field(ge=0, le=2 ** 31)] = shape_default("steps", "seed")
 
 
 class SwingDecayExcitation(Body):
@@ -106,8 +117,9 @@ class SwingDecayExcitation(Body):
     shape: Literal["swing_decay"]
     amplitudes_rad: list[bounded(0.0, 1.0, "swing amplitude [rad]", exclusive_low=True)] = \
         Field(min_length=1, max_length=6)
-    cycles: Annotated[int, Field(ge=1, le=20)] = 3
-    decay_s: bounded(1.0, 60.0, "free decay after each swing-up [s]") = 8.0
+    cycles: Annotated[int, Field(ge=1, le=20)] = shape_default("swing_decay", "cycles")
+    decay_s: bounded(1.0, 60.0, "free decay after each swing-up [s]") = shape_default(
+        "swing_decay", "decay_s")
 
 
 Excitation = Annotated[PaperExcitation | SpeedSweepExcitation | StepsExcitation
