@@ -15,7 +15,7 @@ from test_wb_separating import MID, SECONDS, designed, discrimination, record
 from antiswing.config import default_config
 from antiswing.control.excitation import Excitation, shaped
 from antiswing.daemon import schemas
-from antiswing.ident import evidence
+from antiswing.ident import evidence, workbench
 from antiswing.sim.effects import parse_effects
 
 CONFIG = default_config()
@@ -56,8 +56,15 @@ def test_the_named_excitation_tells_the_pair_apart(hidden, rival, plain_at_most,
         assert plain < plain_at_most, (plain, named)
 
 
-def test_swing_damping_hidden_is_told_from_drag_a_little_better_than_on_a_plain_run():
-    # weak both ways (1.03 plain, 1.08 named): a damping of 0.08 1/s is a fifth of what the
-    # identification PD's swing feedback adds, and drag refitted takes most of it over
-    plain, named = separation("swing_damping:phi", "swing_drag:phi", True)
-    assert 1.0 < plain < named, (plain, named)
+def test_swing_damping_hidden_is_named_alone_by_the_diagnosis_of_the_named_run():
+    """With damping hidden the whole-recording measure above is weak (1.03 plain, 1.08 named:
+    the jib's and θ's noise on a trolley-only run scores the same for both), but the diagnosis
+    of the named run, what the console runs when it ends, names the damping and neither
+    names the drag nor calls it a look-alike (measured: damping 52 %, drag 48 % not
+    significant; with drag hidden, drag 73 %, damping 59 % not significant)."""
+    truth = parse_effects("swing_damping:phi")[0]
+    request = evidence.separating_request(truth.label, "swing_drag:phi")
+    motion = shaped(request["excitation"], "x", MID, 0.0, None, CONFIG.crane)
+    doc = workbench.diagnose(record(designed(motion), (truth,), motion.duration))
+    assert doc["missing"] == ["swing_damping:phi"], doc["verdict"]
+    assert not doc["candidates"][0].get("lookalikes"), doc["candidates"][0]
