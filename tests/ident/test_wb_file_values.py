@@ -1,7 +1,7 @@
 """The parameter file's own values as the thing a model fails on: a recording read with a file
 whose load mass and trolley motor gain are wrong is not diagnosed as an unknown force (a file
 that is right but misses a force, tests/ident/test_wb_unexplained.py, is not told to
-calibrate)."""
+calibrate; nor is a file that predicts to the noise floor refitted)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def heavy_doc(config):
     """The crane's load is twice and its trolley drive 15 % stronger than its file says."""
     truth = dataclasses.replace(config, crane=dataclasses.replace(
         config.crane, load_mass_kg=TRUE_LOAD_KG, motor_gain_x=TRUE_GAIN_X))
-    columns = synth.generate(truth, seed=3)
+    columns = synth.generate(truth, seconds=20.0, seed=3)
     return workbench.diagnose(from_columns(columns, config, source="synthetic"))
 
 
@@ -39,10 +39,6 @@ def test_a_wrong_file_is_said_to_be_wrong_with_the_values_it_should_have(heavy_d
     assert verdict.startswith("the parameter file's own values may be what is wrong")
     assert "calibrate first" in verdict
     assert re.search(r"\(.*crane\.load_mass_kg 0\.6 → 1\.[12]\d*.*\): calibrate", verdict), verdict
-
-
-def test_nothing_is_checked_when_the_model_predicts_to_the_floor(clean):
-    assert workbench.diagnose(clean)["file_values"] is None
 
 
 @pytest.mark.parametrize("proposal, first", [(None, True), (0.3, True), (0.9, False)])

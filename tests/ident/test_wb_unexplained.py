@@ -94,6 +94,7 @@ def test_nothing_hidden_means_nothing_unexplained(clean, recordings):
     for series in (clean, recordings(seed=11)):
         doc = workbench.diagnose(series)
         assert doc["unexplained"] is None and doc["missing"] == []
+        assert doc["file_values"] is None    # nothing to explain: the file is not refitted
         assert NOISE_WORDS in doc["verdict"]
 
 
