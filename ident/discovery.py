@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 from sklearn.linear_model import orthogonal_mp
 
 from antiswing.ident import diagnose as dg
-from antiswing.ident import residuals, terms
+from antiswing.ident import residuals, sensor_terms, terms
 from antiswing.ident import unexplained as ux
 from antiswing.ident.objective import channel_spread
 from antiswing.ident.predict import STANDSTILL, Windows
@@ -238,11 +238,25 @@ def propose(series: Series, model: CraneModel, wins: Windows, channel: int) -> d
     values = {name: ux.lowpass(v[:, None])[:, 0] for name, v in ux.variables(series).items()}
     text, fitted, wavelengths = _formula(names, coef, periodic, values, keep, r)
     proposal = term_string(CHANNELS[channel], text, fitted, wavelengths)
-    spec = terms.parse_term(proposal)
+    return {**_held_out(series, model, wins, proposal, terms.parse_term(proposal)),
+            "residual_explained": float(1.0 - np.sum((r[keep] - X @ coef) ** 2)
+                                        / max(np.sum(r[keep] ** 2), 1e-300))}
+
+
+def propose_sensor(series: Series, model: CraneModel, wins: Windows, channel: str,
+                   gain: float) -> dict:
+    """The `proposal` when the evidence points at a reading, not a force (unexplained.
+    sensor_scales: rescaling the `channel` reading by 1 − gain removes most of the residual):
+    a sensor term, that reading (1 + k) times the truth, k starting at the scale test's gain."""
+    proposal = sensor_terms.scale_term(channel, gain)
+    return _held_out(series, model, wins, proposal, sensor_terms.parse_sensor(proposal))
+
+
+def _held_out(series: Series, model: CraneModel, wins: Windows, proposal: str, spec
+              ) -> dict:
+    """{"term": the proposal, "error_reduction": its spec's, held out as an effect's}."""
     start = np.array([spec.values[p.name] for p in spec.effect.params])
     spread = channel_spread(series, wins)
     base_sse, _ = dg.base_scores(series, model, wins, spread)
     scored = dg.cross_validate(series, model, (spec,), wins, spread, base_sse, start=start)
-    return {"term": proposal, "error_reduction": dg.reduction(scored.held_out_sse, base_sse),
-            "residual_explained": float(1.0 - np.sum((r[keep] - X @ coef) ** 2)
-                                        / max(np.sum(r[keep] ** 2), 1e-300))}
+    return {"term": proposal, "error_reduction": dg.reduction(scored.held_out_sse, base_sse)}

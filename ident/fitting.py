@@ -21,6 +21,7 @@ from scipy.optimize import least_squares
 
 from antiswing.ident.objective import Free, Objective
 from antiswing.ident.predict import STANDSTILL, Windows, applied_voltage, restart_states
+from antiswing.ident.sensor_terms import true_accelerations
 from antiswing.ident.series import Series
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
@@ -92,7 +93,7 @@ def equation_system(series: Series, objective: Objective, theta: np.ndarray,
     parameter (zero for parameter `fixed`) and the residual, for `solve_equation_step`
     (calibrate stacks the systems of several recordings)."""
     at, weights = _equation_rows(series)
-    base = model_accelerations(series, objective.model(theta), at)
+    base = _shortfall(series, objective.model(theta), at)
     free = objective.free
     step = 0.1 * free.scale
     step = np.where(theta + step > free.high, -step, step)  # stay inside the bounds
@@ -103,9 +104,15 @@ def equation_system(series: Series, objective: Objective, theta: np.ndarray,
             continue
         shifted = theta.copy()
         shifted[i] += h
-        columns.append(((model_accelerations(series, objective.model(shifted), at) - base)
+        columns.append(((_shortfall(series, objective.model(shifted), at) - base)
                         * weights / h).ravel())
-    return np.column_stack(columns), ((series.ydd[at] - base) * weights).ravel()
+    return np.column_stack(columns), (-base * weights).ravel()
+
+
+def _shortfall(series: Series, model: CraneModel, at: np.ndarray) -> np.ndarray:
+    """The model's accelerations less those the readings say (which a sensor term's
+    parameters move too, through the inverted measurement path)."""
+    return model_accelerations(series, model, at) - true_accelerations(series, model, at)
 
 
 def solve_equation_step(free, theta: np.ndarray, J: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -22,6 +22,7 @@ from scipy.signal import lfilter
 
 from antiswing.errors import IdentificationError
 from antiswing.ident.estimate import restart_estimate, stretches
+from antiswing.ident.sensor_terms import true_readings
 from antiswing.ident.series import CHANNELS, Series
 from antiswing.sim import layout as ix
 from antiswing.sim.crane_model import CraneModel
@@ -83,11 +84,10 @@ def applied_voltage(series: Series, p: np.ndarray) -> np.ndarray:
 def restart_states(series: Series, model: CraneModel, p: np.ndarray,
                    at: np.ndarray) -> np.ndarray:
     """Kernel states at samples `at` from the measurements, seen through the model's own
-    measurement path (offsets removed) and input path (lag state)."""
-    offset = model.measure(np.zeros((1, 4)))[0]
+    measurement path (offsets removed, sensor terms inverted) and input path (lag state)."""
     states = np.zeros((len(at), ix.N_STATE))
-    states[:, ix.X:ix.X + 4] = series.y[at] - offset
-    states[:, ix.XD:ix.XD + 4] = series.yd[at]
+    states[:, ix.X:ix.X + 4], states[:, ix.XD:ix.XD + 4] = true_readings(model, series.y[at],
+                                                                          series.yd[at])
     states[:, ix.L] = series.L[at]
     states[:, ix.LD] = series.L_dot[at]
     states[:, ix.TIME] = series.t[at]

@@ -9,6 +9,7 @@ from scipy.signal import savgol_filter
 from antiswing.ident.estimate import clean_path, excess_noise
 from antiswing.ident.fitting import model_accelerations
 from antiswing.ident.predict import STANDSTILL, Windows, predict_windows, restart_states
+from antiswing.ident.sensor_terms import true_accelerations
 from antiswing.ident.series import (CHANNELS, SMOOTH_ORDER, SMOOTH_WINDOW, Series,
                                     from_columns, smooth_stretches)
 from antiswing.sim import layout as ix
@@ -106,7 +107,7 @@ def generalised_forces(series: Series, model: CraneModel, matched: bool = False
     acc = model_accelerations(series, model)
     if matched:
         acc = savgol_filter(acc, SMOOTH_WINDOW, SMOOTH_ORDER, axis=0)
-    miss = series.ydd - acc
+    miss = true_accelerations(series, model) - acc  # readings through sensor terms inverted
     states = restart_states(series, model, p, np.arange(len(series)))
     forces = np.empty_like(miss)
     _generalised(states, np.ascontiguousarray(miss), p, forces)

@@ -174,6 +174,19 @@ def _emit(expr: sympy.Expr, params: list[str], out: list[tuple[int, float, str |
     out.append((OP_UNARY0 + UNARY.index(name), 0.0, None))
 
 
+def emit(expr: sympy.Expr, out: list[tuple[int, float, str | None]]) -> None:
+    """Append the postfix program of `expr` to `out` (a refused constant raises _Refused)."""
+    _emit(expr, [], out)
+
+
+def program_code(program: list[tuple[int, float, str | None]], values) -> list[float]:
+    """The kernel's (opcode, argument) pairs of a program, parameter values written in."""
+    code = []
+    for op, arg, param in program:
+        code += [op, values[param] if param is not None else arg]
+    return code
+
+
 def _stack_depth(program: list[tuple[int, float, str | None]]) -> int:
     depth = deepest = 0
     for op, _, _ in program:
@@ -197,7 +210,7 @@ class TermEffect(Effect):
         self.params = params
         self.physics = f"user term on the {channel} equation, in {UNITS[channel]}: {text}"
         self.program = []
-        _emit(expr, [p.name for p in params], self.program)
+        emit(expr, self.program)
         self.reads_acceleration = any(op == OP_VAR and int(arg) in ACC_VARIABLES
                                       for op, arg, _ in self.program)
 
@@ -209,9 +222,7 @@ class TermEffect(Effect):
             raise InputError("the user terms are too long together for the kernel "
                              f"({ix.TERM_AREA} slots): shorten or drop one")
         p[at], p[at + 1] = CHANNELS.index(self.channel), len(self.program)
-        for i, (op, arg, param) in enumerate(self.program):
-            p[at + 2 + 2 * i] = op
-            p[at + 3 + 2 * i] = values[param] if param is not None else arg
+        p[at + 2:at + 2 + 2 * len(self.program)] = program_code(self.program, values)
         p[ix.TERM_COUNT] += 1
         if self.reads_acceleration:
             p[ix.TERM_USES_ACC] = 1.0
@@ -240,27 +251,31 @@ def _setting(item: str, label: str, known: set[str]) -> tuple[str, float, float,
     return name, start, low, high
 
 
-def parse_term(text: str) -> EffectSpec:
-    """The effect spec of one `term:CHANNEL:EXPRESSION[; NAME=START[LOW,HIGH]; …]`, at its
-    starting values; a mistake is an InputError of one line naming where it is."""
+def parse_parts(text: str, prefix: str = PREFIX
+                ) -> tuple[str, str, sympy.Expr, tuple[Param, ...]]:
+    """(channel, formula, expression, parameters at their starts) of one
+    `PREFIX CHANNEL:EXPRESSION[; NAME=START[LOW,HIGH]; …]` (a force term's `term:` or a
+    reading's `sensor:`, ident/sensor_terms.py); a mistake is an InputError of one line naming
+    where it is."""
     head, *settings = text.strip().split(";")
-    _, _, rest = head.partition(PREFIX)
+    _, _, rest = head.partition(prefix)
     channel, sep, formula = rest.partition(":")
     channel = channel.strip()
+    kind = prefix.rstrip(":")
     if not sep or channel not in CHANNELS:
-        raise InputError(f"{text.strip()!r}: a term is term:CHANNEL:EXPRESSION with CHANNEL "
-                         f"one of {', '.join(CHANNELS)}")
+        raise InputError(f"{text.strip()!r}: a {kind} is {prefix}CHANNEL:EXPRESSION with "
+                         f"CHANNEL one of {', '.join(CHANNELS)}")
     formula = formula.strip()
     if not formula:
-        raise InputError(f"{PREFIX}{channel}: the expression is empty")
+        raise InputError(f"{prefix}{channel}: the expression is empty")
     try:
         expr = parse_expression(formula)
     except _Refused as exc:
-        raise InputError(f"{PREFIX}{channel}:{formula}: {exc.what}, at character "
+        raise InputError(f"{prefix}{channel}:{formula}: {exc.what}, at character "
                          f"{exc.column} of the expression ({_excerpt(formula, exc.column)})"
                          ) from None
     free = sorted(s.name for s in expr.free_symbols if s.name not in VARIABLES)
-    label = f"{PREFIX}{channel}:{formula}"
+    label = f"{prefix}{channel}:{formula}"
     given = {}
     for item in settings:
         if item.strip():
@@ -270,13 +285,30 @@ def parse_term(text: str) -> EffectSpec:
     for name in free:
         start, low, high = given.get(name, (0.0, -DEFAULT_BOUND, DEFAULT_BOUND))
         params.append(Param(name, "", low, high, start, abs(start) if start else 1.0,
-                            "a parameter of the user term"))
-    effect = TermEffect(channel, formula, expr, tuple(params))
+                            f"a parameter of the user {kind}"))
+    return channel, formula, expr, tuple(params)
+
+
+def compiled(cls, prefix: str, channel: str, formula: str, expr: sympy.Expr,
+             params: tuple[Param, ...]) -> EffectSpec:
+    """The spec of effect class `cls` (TermEffect, or a reading's SensorTerm) at its starts:
+    its program compiled, refused in one line when the kernel cannot run it."""
+    label = f"{prefix}{channel}:{formula}"
+    try:
+        effect = cls(channel, formula, expr, params)
+    except _Refused as exc:  # a constant such as log(0) that is no finite number
+        raise InputError(f"{label}: {exc.what}") from None
     depth = _stack_depth(effect.program)
     if len(effect.program) > MAX_INSTRUCTIONS or depth > STACK:
         raise InputError(f"{label}: the expression is too long for the kernel "
                          f"({len(effect.program)} operations, at most {MAX_INSTRUCTIONS})")
     return make_spec(effect, None, use="start")
+
+
+def parse_term(text: str) -> EffectSpec:
+    """The effect spec of one `term:CHANNEL:EXPRESSION[; NAME=START[LOW,HIGH]; …]`, at its
+    starting values; a mistake is an InputError of one line naming where it is."""
+    return compiled(TermEffect, PREFIX, *parse_parts(text))
 
 
 def _excerpt(formula: str, column: int) -> str:

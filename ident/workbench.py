@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Callable, Sequence
 
 import numpy as np
 
 from antiswing.errors import IdentificationError, InputError
 from antiswing.ident import diagnose as dg
-from antiswing.ident import evidence, residuals, terms
+from antiswing.ident import evidence, residuals, sensor_terms, terms
 from antiswing.ident import series as sr
 from antiswing.ident import unexplained as ux
 from antiswing.ident.objective import Free, channel_spread, normalised_error
@@ -22,19 +23,25 @@ from antiswing.sim.effects import EffectSpec, parse_effects, registry
 from antiswing.sim.sensors import encoder_resolutions
 
 Progress = Callable[[str], None] | None
+_USER_TERM = re.compile(r",\s*(term|sensor):")
 
 
 def model_specs(model: str | Sequence[str] | None) -> list[EffectSpec]:
     """The effects and user terms of `--model` values (one string or several, the lists add
     up), at their fit starting values (they are fitted). In a value, an item starting with
-    `term:` is a user term running to the value's end: its commas are the formula's."""
+    `term:` (a force) or `sensor:` (a reading) is a user term running to the value's end: its
+    commas are the formula's."""
     values = [model] if isinstance(model, str) else list(model or ())
     specs: list[EffectSpec] = []
     for value in values:
-        head, sep, tail = ("," + value).partition(",term:")
-        specs.extend(parse_effects(head[1:], use="start"))
-        if sep:
-            specs.append(terms.parse_term(terms.PREFIX + tail))
+        text = "," + value
+        found = _USER_TERM.search(text)
+        cut = found.start() if found else len(text)
+        specs.extend(parse_effects(text[1:cut], use="start"))
+        if found:
+            tail = text[cut + 1:]
+            specs.append(sensor_terms.parse_sensor(tail) if found.group(1) == "sensor"
+                         else terms.parse_term(tail))
     labels = [spec.label for spec in specs]
     repeated = sorted({label for label in labels if labels.count(label) > 1})
     if repeated:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from antiswing.sim import layout as ix
@@ -132,3 +133,17 @@ def add_terms(s, vx, vg, p, qdd, stack, rhs):
         value = evaluate(p, at + 2, n, s, vx, vg, qdd, stack)
         rhs[channel] += channel_scale(p, s, channel) * value
         at += 2 + 2 * n
+
+
+@njit(cache=True)
+def evaluate_rows(code, n, positions, out):
+    """out[k] = the program of n instructions in `code` (a reading's sensor term, ident/
+    sensor_terms.py) evaluated on the positions x, γ, φ, θ of row k: the same stack machine as
+    the force terms, so a formula means the same on both sides."""
+    s = np.zeros(ix.N_STATE)
+    qdd = np.zeros(4)
+    stack = np.empty(STACK)
+    for k in range(positions.shape[0]):
+        for c in range(4):
+            s[ix.X + c] = positions[k, c]
+        out[k] = evaluate(code, 0, n, s, 0.0, 0.0, qdd, stack)

@@ -44,7 +44,7 @@ def _honest(doc):
     assert "missing" in doc["verdict"] and "not noise" in doc["verdict"]
     missing = json.loads(json.dumps(doc))["unexplained"]  # what `--json` prints
     assert missing is not None and missing["proposal"]["term"].startswith(
-        f"term:{missing['channel']}:")
+        (f"term:{missing['channel']}:", f"sensor:{missing['channel']}:"))
     workbench.model_specs([missing["proposal"]["term"]])  # what --model accepts as it is
     assert missing["times_floor"] > unexplained.FLOOR_MULTIPLE
     assert set(missing["depends_on"]) <= set(unexplained.variables_names())
@@ -79,15 +79,16 @@ def test_swing_encoder_scale_error_is_found_on_phi(phi_doc):
     assert abs(percent - 100 * (PHI_SCALE - 1)) <= 3
 
 
-def test_swing_scale_error_proposal_follows_the_trolley_acceleration(phi_doc, config):
-    """Read s times too large, the swing obeys φ̈ₘ = −(g/L) φₘ − s ẍ/L: the model lacks a
-    φ-equation term (s − 1) ẍ / L (sign: φ trails the trolley, sim/model.py)."""
-    spec = workbench.model_specs([phi_doc["unexplained"]["proposal"]["term"]])[0]
-    import re
-
-    coefficient = re.search(r"(k\d+)\*x_ddot", spec.label).group(1)
-    truth = (PHI_SCALE - 1) / config.crane.cable_length_m
-    assert abs(spec.values[coefficient] - truth) < 0.15 * truth
+def test_swing_scale_error_proposal_is_a_reading_that_brings_the_floor(phi_doc, phi_high):
+    """A reading off by a factor is proposed as a sensor term, not a force (as a φ torque
+    following ẍ it left 4.7× the floor): added with --model as it is, the reading's scale comes
+    out near the truth and the held-out error within 2× the noise floor."""
+    term = phi_doc["unexplained"]["proposal"]["term"]
+    assert term.startswith("sensor:phi:(1 + k)*phi; k=")
+    fitted = workbench.fit_document(phi_high, workbench.model_specs([term]))
+    k = fitted["params"]["sensor:phi:(1 + k)*phi.k"]
+    assert abs(k["value"] - (PHI_SCALE - 1)) < 0.01 and k["stderr"] < 0.01
+    assert fitted["ladder"][-1]["normalised_error"] < 2.0 * phi_doc["noise_floor"]
 
 
 def test_nothing_hidden_means_nothing_unexplained(clean, recordings):
