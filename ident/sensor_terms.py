@@ -34,6 +34,8 @@ PREFIX = "sensor:"
 NEWTON_STEPS = 8          # a scale or an offset takes one; a gently curved reading two or three
 NEWTON_TOL = 1e-12        # in the readings' units (rad, m)
 DIFF_STEP = 1e-6          # relative finite-difference step of the Jacobian
+# a proposed reading scale (1 + k) may lie between a tenth and five times the truth
+SCALE_BOUNDS = (-0.9, 4.0)
 SINGULAR = 1e-9           # |det J| below this: the reading no longer tells the truth apart
 
 
@@ -126,5 +128,6 @@ def true_accelerations(series, model, at: np.ndarray | None = None) -> np.ndarra
 
 def scale_term(channel: str, gain: float) -> str:
     """The `sensor:` string of a reading (1 + k) times the truth, k starting at `gain`."""
-    k = min(max(gain, -0.45), 0.45)  # inside the bounds it is given
-    return f"{PREFIX}{channel}:(1 + k)*{channel}; k={k:.6g}[-0.5,0.5]"
+    low, high = SCALE_BOUNDS
+    k = min(max(gain, low), high)
+    return f"{PREFIX}{channel}:(1 + k)*{channel}; k={k:.6g}[{low:g},{high:g}]"

@@ -214,8 +214,11 @@ def analyse(series: Series, model: CraneModel, wins: Windows, pred: np.ndarray,
     proposal = None
     if propose and excess[c] >= MIN_EXCESS:
         from antiswing.ident import discovery  # scikit-learn only when there is a form to find
-        proposal = (discovery.propose_sensor(series, model, wins, sensor[0], sensor[1])
-                    if is_sensor else discovery.propose(series, model, wins, c))
+        proposal = discovery.propose(series, model, wins, c)
+        if is_sensor:  # a reading's scale, or the force it mimics: the better one held out
+            reading = discovery.propose_sensor(series, model, wins, sensor[0], sensor[1])
+            if proposal is None or reading["error_reduction"] > proposal["error_reduction"]:
+                proposal = reading
     return {"channel": CHANNELS[c], "times_floor": float(ratio[c]),
             "equation_excess": {name: float(v) for name, v, seen in
                                 zip(CHANNELS, excess, series.measured) if seen},

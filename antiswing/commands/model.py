@@ -38,7 +38,10 @@ def register(subparsers) -> None:
     parser.add_argument("--model", action="append", default=[], metavar="LIST",
                         help="effects to add to the base model, NAME[:AXIS],... (fitted); "
                              "may repeat; a value term:CHANNEL:EXPRESSION[; NAME=START"
-                             "[LOW,HIGH]; ...] is a user term (docs/formats.md)")
+                             "[LOW,HIGH]; ...] is a user term (a force on that equation), "
+                             "sensor:CHANNEL:EXPRESSION[; ...] a sensor term (the CHANNEL "
+                             "reading as a formula of the true positions, e.g. "
+                             "'sensor:phi:(1 + k)*phi') (docs/formats.md)")
     parser.add_argument("--config", type=Path, default=None, metavar="P.json",
                         help="crane parameter file; defaults to the recording's sidecar")
     parser.add_argument("--horizon", type=float, default=None, metavar="S",

@@ -84,7 +84,7 @@ def test_swing_scale_error_proposal_is_a_reading_that_brings_the_floor(phi_doc, 
     following ẍ it left 4.7× the floor): added with --model as it is, the reading's scale comes
     out near the truth and the held-out error within 2× the noise floor."""
     term = phi_doc["unexplained"]["proposal"]["term"]
-    assert term.startswith("sensor:phi:(1 + k)*phi; k=")
+    assert term.startswith("sensor:phi:(1 + k)*phi; k=") and term.endswith("[-0.9,4]")
     fitted = workbench.fit_document(phi_high, workbench.model_specs([term]))
     k = fitted["params"]["sensor:phi:(1 + k)*phi.k"]
     assert abs(k["value"] - (PHI_SCALE - 1)) < 0.01 and k["stderr"] < 0.01
