@@ -238,9 +238,23 @@ def propose(series: Series, model: CraneModel, wins: Windows, channel: int) -> d
     values = {name: ux.lowpass(v[:, None])[:, 0] for name, v in ux.variables(series).items()}
     text, fitted, wavelengths = _formula(names, coef, periodic, values, keep, r)
     proposal = term_string(CHANNELS[channel], text, fitted, wavelengths)
-    return {**_held_out(series, model, wins, proposal, terms.parse_term(proposal)),
-            "residual_explained": float(1.0 - np.sum((r[keep] - X @ coef) ** 2)
-                                        / max(np.sum(r[keep] ** 2), 1e-300))}
+    found = _held_out(series, model, wins, proposal, terms.parse_term(proposal))
+    if CHANNELS[channel] == "phi":  # a swing force may be a force on the load: held out decides
+        load = _as_load_force(series, text, fitted, wavelengths)
+        on_load = _held_out(series, model, wins, load, terms.parse_term(load))
+        if on_load["error_reduction"] > found["error_reduction"]:
+            found = on_load
+    return {**found, "residual_explained": float(1.0 - np.sum((r[keep] - X @ coef) ** 2)
+                                                 / max(np.sum(r[keep] ** 2), 1e-300))}
+
+
+def _as_load_force(series: Series, text: str, fitted: dict, wavelengths: set) -> str:
+    """The φ-equation formula as a horizontal force on the load (`term:load:`): a force f per
+    unit load mass gives the swing −f cos φ cos θ / L (and pulls the trolley, which a φ term
+    leaves out), so its linear coefficients start at −L times the φ term's (small swings)."""
+    L = float(np.median(series.L))
+    scaled = {name: (-L * value if name[0] in "ak" else value) for name, value in fitted.items()}
+    return term_string("load", text, scaled, wavelengths)
 
 
 def propose_sensor(series: Series, model: CraneModel, wins: Windows, channel: str,

@@ -66,7 +66,7 @@ class SensorTerm(Effect):
 def parse_sensor(text: str):
     """The effect spec of one `sensor:CHANNEL:EXPRESSION[; …]` at its starting values; a
     mistake is an InputError of one line naming where it is."""
-    channel, formula, expr, params = terms.parse_parts(text, PREFIX)
+    channel, formula, expr, params = terms.parse_parts(text, PREFIX, CHANNELS)
     label = f"{PREFIX}{channel}:{formula}"
     for symbol in sorted(expr.free_symbols, key=lambda s: s.name):
         if symbol.name in VARIABLES and symbol.name not in CHANNELS:

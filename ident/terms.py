@@ -39,8 +39,11 @@ _SYMPY_UNARY = {sympy.sin: "sin", sympy.cos: "cos", sympy.tan: "tan", sympy.exp:
 # A parameter given no bounds may range this far; its start (default 0) sets its scale.
 DEFAULT_BOUND = 1.0e4
 MAX_INSTRUCTIONS = 120  # one term's program (the kernel's term area holds a few such terms)
+# a force term's channels: an equation, or `load`, a force on the load in all of them
+TERM_CHANNELS = CHANNELS + ("load",)
 UNITS = {"x": "m/s² (force over the trolley mass)", "gamma": "rad/s² (torque over J₀)",
-         "phi": "rad/s² (torque over m L²)", "theta": "rad/s² (torque over m L²)"}
+         "phi": "rad/s² (torque over m L²)", "theta": "rad/s² (torque over m L²)",
+         "load": "m/s² (a horizontal force on the load along the jib over the load mass)"}
 _SETTING = re.compile(r"^\s*([A-Za-z_]\w*)\s*=\s*([^\[\]]+?)\s*(?:\[\s*([^,\]]+)\s*,\s*([^\]]+)"
                       r"\s*\])?\s*$")
 _BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
@@ -208,7 +211,8 @@ class TermEffect(Effect):
         self.name = f"{PREFIX}{channel}:{text}"
         self.axes = ()
         self.params = params
-        self.physics = f"user term on the {channel} equation, in {UNITS[channel]}: {text}"
+        where = "a force on the load" if channel == "load" else f"on the {channel} equation"
+        self.physics = f"user term {where}, in {UNITS[channel]}: {text}"
         self.program = []
         emit(expr, self.program)
         self.reads_acceleration = any(op == OP_VAR and int(arg) in ACC_VARIABLES
@@ -221,7 +225,7 @@ class TermEffect(Effect):
         if at + 2 + 2 * len(self.program) > ix.TERM_CODE + ix.TERM_AREA:
             raise InputError("the user terms are too long together for the kernel "
                              f"({ix.TERM_AREA} slots): shorten or drop one")
-        p[at], p[at + 1] = CHANNELS.index(self.channel), len(self.program)
+        p[at], p[at + 1] = TERM_CHANNELS.index(self.channel), len(self.program)
         p[at + 2:at + 2 + 2 * len(self.program)] = program_code(self.program, values)
         p[ix.TERM_COUNT] += 1
         if self.reads_acceleration:
@@ -251,7 +255,7 @@ def _setting(item: str, label: str, known: set[str]) -> tuple[str, float, float,
     return name, start, low, high
 
 
-def parse_parts(text: str, prefix: str = PREFIX
+def parse_parts(text: str, prefix: str = PREFIX, channels: tuple[str, ...] = TERM_CHANNELS
                 ) -> tuple[str, str, sympy.Expr, tuple[Param, ...]]:
     """(channel, formula, expression, parameters at their starts) of one
     `PREFIX CHANNEL:EXPRESSION[; NAME=START[LOW,HIGH]; …]` (a force term's `term:` or a
@@ -262,9 +266,9 @@ def parse_parts(text: str, prefix: str = PREFIX
     channel, sep, formula = rest.partition(":")
     channel = channel.strip()
     kind = prefix.rstrip(":")
-    if not sep or channel not in CHANNELS:
+    if not sep or channel not in channels:
         raise InputError(f"{text.strip()!r}: a {kind} is {prefix}CHANNEL:EXPRESSION with "
-                         f"CHANNEL one of {', '.join(CHANNELS)}")
+                         f"CHANNEL one of {', '.join(channels)}")
     formula = formula.strip()
     if not formula:
         raise InputError(f"{prefix}{channel}: the expression is empty")

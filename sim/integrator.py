@@ -151,7 +151,7 @@ def _assemble(s, vx, vg, L_ddot, p, A, rhs, qdd, stack):
             direction = 1.0 if velocity >= 0.0 else -1.0
         rhs[axis] -= _scale(p, axis) * friction_voltage(p, axis, direction, velocity,
                                                         s[ix.X + axis])
-    if p[ix.TERM_COUNT] > 0.0:
+    if p[ix.TERM_COUNT] > 0.0:  # user terms: one equation each, or a load force in all
         add_terms(s, vx, vg, p, qdd, stack, rhs)
     # last: a velocity servo's row becomes its prescribed acceleration, whatever forces (user
     # terms included) act on that axis: its inner loop rejects them

@@ -8,7 +8,8 @@ function per formula would recompile the whole parallel kernel, tens of seconds,
 
 Each term's value is added to its channel's equation in the units of that channel's
 acceleration: x a force over the trolley mass M [m/s²], γ a torque over the jib inertia J₀
-[rad/s²], φ and θ a torque over the load's m L² [rad/s²] (the units of swing damping).
+[rad/s²], φ and θ a torque over the load's m L² [rad/s²] (the units of swing damping); `load` a horizontal force on the load along the jib
+over the load's mass m [m/s²], spread over all four equations by ∂P/∂q (add_load_force).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ OP_UNARY0 = 10  # OP_UNARY0 + UNARY.index(name)
 VARIABLES = ("t", "x", "gamma", "phi", "theta", "x_dot", "gamma_dot", "phi_dot", "theta_dot",
              "x_ddot", "gamma_ddot", "phi_ddot", "theta_ddot", "u_x", "u_gamma")
 ACC_VARIABLES = frozenset(range(9, 13))
+LOAD = 4    # the channel code of a force on the load (`term:load:…`), after x, γ, φ, θ
 STACK = 32  # deepest stack a program may need (ident/terms.py refuses deeper)
 ACC_ITERATIONS = 2  # fixed-point passes of a term that reads accelerations
 
@@ -125,13 +127,32 @@ def channel_scale(p, s, channel):
 
 
 @njit(cache=True, inline="always")
+def add_load_force(p, s, value, rhs):
+    """A horizontal force on the load along the jib, m·value, as the generalised forces
+    F·∂P_r/∂q of the load's radial position P_r = x − L sin φ cos θ (sim/model.py): the one
+    force then acts on the trolley, the jib (through the load's tangential offset L sin θ) and
+    both swings, as wind on the load does."""
+    force = p[ix.M_LOAD] * value
+    L = s[ix.L]
+    sp, cp = math.sin(s[ix.PHI]), math.cos(s[ix.PHI])
+    st, ct = math.sin(s[ix.THETA]), math.cos(s[ix.THETA])
+    rhs[0] += force
+    rhs[1] -= force * L * st
+    rhs[2] -= force * L * cp * ct
+    rhs[3] += force * L * sp * st
+
+
+@njit(cache=True, inline="always")
 def add_terms(s, vx, vg, p, qdd, stack, rhs):
     """Add every user term's generalised force to the right-hand side."""
     at = ix.TERM_CODE
     for _ in range(int(p[ix.TERM_COUNT])):
         channel, n = int(p[at]), int(p[at + 1])
         value = evaluate(p, at + 2, n, s, vx, vg, qdd, stack)
-        rhs[channel] += channel_scale(p, s, channel) * value
+        if channel == LOAD:
+            add_load_force(p, s, value, rhs)
+        else:
+            rhs[channel] += channel_scale(p, s, channel) * value
         at += 2 + 2 * n
 
 

@@ -107,19 +107,22 @@ def test_energy_chain_proposal_is_a_spring_about_its_rest_point(diagnosed):
     assert ratio < 2.0
 
 
-def test_gust_proposal_follows_time_at_its_period(diagnosed, config):
-    """The wind pushes the load (the φ equation, a torque F L over m L²) and through the cable
-    the trolley (F over M, a quarter as much): the proposal is the swing's part, the next
-    round of diagnose finds the rest. Its amplitude is the swing part's truth."""
+def test_gust_proposal_is_a_force_on_the_load_at_its_period(diagnosed, config):
+    """The wind pushes the load: the swing (a torque F L over m L²) and, through the cable, the
+    trolley. A φ term would leave the trolley's part (it ended at 6.6× the floor); the proposal
+    is one force on the load (`term:load:`, per unit load mass), which acts in both. Added
+    with --model as it is, its amplitude and period come out near the truth and the held-out
+    error within 2× the noise floor."""
     _, doc = diagnosed("gust")
-    spec = workbench.model_specs([doc["unexplained"]["proposal"]["term"]])[0]
-    assert "t/T" in spec.label
-    crane = config.crane
-    assert abs(spec.values["a"] - GUST_N / (crane.load_mass_kg * crane.cable_length_m)) < 0.04
-    assert abs(spec.values["T"] - GUST_PERIOD_S) < 0.2
-    _, values, ratio = _added(diagnosed, "gust")
-    assert abs(values["T"] - GUST_PERIOD_S) < 0.2
-    assert ratio < 0.3 * doc["normalised_error"] / doc["noise_floor"]
+    term = doc["unexplained"]["proposal"]["term"]
+    assert term.startswith("term:load:") and "t/T" in term
+    term, values, ratio = _added(diagnosed, "gust")
+    truth = GUST_N / config.crane.load_mass_kg
+    assert abs(values["T"] - GUST_PERIOD_S) < 0.05
+    for t in (1.0, 2.5, 4.0, 5.5):   # the fitted force against the true one over a period
+        assert abs(_force(term, values, t=t) - truth * np.sin(2 * np.pi * t / GUST_PERIOD_S)
+                   ) < 0.05 * truth, t
+    assert ratio < 2.0
 
 
 def test_a_faint_residual_gets_no_proposal(clean):
