@@ -21,6 +21,11 @@ terms is chosen on held-out windows: the horizon windows are split into interlea
 MIN_GAIN. A periodic pair becomes a*sin(2*pi*q/w + p), whose wavelength w is then fitted too
 (scipy least_squares, from the spectral peak). The proposal is a `term:` string that --model
 accepts as it is; its error reduction is measured on held-out windows like an effect's.
+
+Two other forms compete with the formula, held out: a φ formula is also tried as a force on
+the load (`term:load:`, which pulls the trolley too: a gust), and when the residual is a
+reading's scale error (unexplained.sensor_scales) that reading is tried as a sensor term
+(`sensor:CHANNEL:(1 + k)*CHANNEL`, ident/sensor_terms.py). The one removing most is proposed.
 """
 
 from __future__ import annotations

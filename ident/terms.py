@@ -9,7 +9,10 @@ those nodes: no string is ever evaluated. The sympy expression is compiled to a 
 for the kernel's stack machine (sim/terms_kernel.py), so a new formula costs no numba
 compilation; the term is an `Effect` whose `apply` writes that program, with the parameter
 values in it, into the kernel's parameter vector, and so it is fitted, given standard errors,
-laddered and plotted exactly like the effects of the vocabulary.
+laddered and plotted exactly like the effects of the vocabulary. CHANNEL is an equation (x,
+gamma, phi, theta) or `load`, a force on the load that acts in all four (sim/terms_kernel.py).
+A reading's error is no force: sensor terms (`sensor:`, ident/sensor_terms.py) share this
+parser and compiler.
 """
 
 from __future__ import annotations

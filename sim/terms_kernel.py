@@ -8,8 +8,9 @@ function per formula would recompile the whole parallel kernel, tens of seconds,
 
 Each term's value is added to its channel's equation in the units of that channel's
 acceleration: x a force over the trolley mass M [m/s²], γ a torque over the jib inertia J₀
-[rad/s²], φ and θ a torque over the load's m L² [rad/s²] (the units of swing damping); `load` a horizontal force on the load along the jib
-over the load's mass m [m/s²], spread over all four equations by ∂P/∂q (add_load_force).
+[rad/s²], φ and θ a torque over the load's m L² [rad/s²] (the units of swing damping);
+`load` a horizontal force on the load along the jib over the load's mass m [m/s²], spread
+over all four equations by ∂P/∂q (add_load_force).
 """
 
 from __future__ import annotations

@@ -137,7 +137,8 @@ def gust(config):
                    A, b)
         force = GUST_N * math.sin(2.0 * math.pi * state[ix.TIME] / GUST_PERIOD_S)
         phi, theta, L = state[ix.PHI], state[ix.THETA], state[ix.L]
-        Q = force * np.array([1.0, 0.0, -L * math.cos(phi) * math.cos(theta),
+        # ∂P_r/∂γ = −L sin θ: the load's tangential offset turns about the mast
+        Q = force * np.array([1.0, -L * math.sin(theta), -L * math.cos(phi) * math.cos(theta),
                               L * math.sin(phi) * math.sin(theta)])
         return (0.0, 0.0, *np.linalg.solve(A, Q))
 
