@@ -21,6 +21,11 @@ terms is chosen on held-out windows: the horizon windows are split into interlea
 MIN_GAIN. A periodic pair becomes a*sin(2*pi*q/w + p), whose wavelength w is then fitted too
 (scipy least_squares, from the spectral peak). The proposal is a `term:` string that --model
 accepts as it is; its error reduction is measured on held-out windows like an effect's.
+
+Two other forms compete with the formula, held out: a φ formula is also tried as a force on
+the load (`term:load:`, which pulls the trolley too: a gust), and when the residual is a
+reading's scale error (unexplained.sensor_scales) that reading is tried as a sensor term
+(`sensor:CHANNEL:(1 + k)*CHANNEL`, ident/sensor_terms.py). The one removing most is proposed.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from scipy.optimize import least_squares
 from sklearn.linear_model import orthogonal_mp
 
 from antiswing.ident import diagnose as dg
-from antiswing.ident import residuals, terms
+from antiswing.ident import residuals, sensor_terms, terms
 from antiswing.ident import unexplained as ux
 from antiswing.ident.objective import channel_spread
 from antiswing.ident.predict import STANDSTILL, Windows
@@ -238,11 +243,39 @@ def propose(series: Series, model: CraneModel, wins: Windows, channel: int) -> d
     values = {name: ux.lowpass(v[:, None])[:, 0] for name, v in ux.variables(series).items()}
     text, fitted, wavelengths = _formula(names, coef, periodic, values, keep, r)
     proposal = term_string(CHANNELS[channel], text, fitted, wavelengths)
-    spec = terms.parse_term(proposal)
+    found = _held_out(series, model, wins, proposal, terms.parse_term(proposal))
+    if CHANNELS[channel] == "phi":  # a swing force may be a force on the load: held out decides
+        load = _as_load_force(series, text, fitted, wavelengths)
+        on_load = _held_out(series, model, wins, load, terms.parse_term(load))
+        if on_load["error_reduction"] > found["error_reduction"]:
+            found = on_load
+    return {**found, "residual_explained": float(1.0 - np.sum((r[keep] - X @ coef) ** 2)
+                                                 / max(np.sum(r[keep] ** 2), 1e-300))}
+
+
+def _as_load_force(series: Series, text: str, fitted: dict, wavelengths: set) -> str:
+    """The φ-equation formula as a horizontal force on the load (`term:load:`): a force f per
+    unit load mass gives the swing −f cos φ cos θ / L (and pulls the trolley, which a φ term
+    leaves out), so its linear coefficients start at −L times the φ term's (small swings)."""
+    L = float(np.median(series.L))
+    scaled = {name: (-L * value if name[0] in "ak" else value) for name, value in fitted.items()}
+    return term_string("load", text, scaled, wavelengths)
+
+
+def propose_sensor(series: Series, model: CraneModel, wins: Windows, channel: str,
+                   gain: float) -> dict:
+    """The `proposal` when the evidence points at a reading, not a force (unexplained.
+    sensor_scales: rescaling the `channel` reading by 1 − gain removes most of the residual):
+    a sensor term, that reading (1 + k) times the truth, k starting at the scale test's gain."""
+    proposal = sensor_terms.scale_term(channel, gain)
+    return _held_out(series, model, wins, proposal, sensor_terms.parse_sensor(proposal))
+
+
+def _held_out(series: Series, model: CraneModel, wins: Windows, proposal: str, spec
+              ) -> dict:
+    """{"term": the proposal, "error_reduction": its spec's, held out as an effect's}."""
     start = np.array([spec.values[p.name] for p in spec.effect.params])
     spread = channel_spread(series, wins)
     base_sse, _ = dg.base_scores(series, model, wins, spread)
     scored = dg.cross_validate(series, model, (spec,), wins, spread, base_sse, start=start)
-    return {"term": proposal, "error_reduction": dg.reduction(scored.held_out_sse, base_sse),
-            "residual_explained": float(1.0 - np.sum((r[keep] - X @ coef) ** 2)
-                                        / max(np.sum(r[keep] ** 2), 1e-300))}
+    return {"term": proposal, "error_reduction": dg.reduction(scored.held_out_sse, base_sse)}
