@@ -281,7 +281,8 @@ def file_values_check(series: Series, model: CraneModel, horizon_s: float) -> di
     """calibrate.file_values_check of the model as it stands (the parameter file with the
     model's fitted effects), judged by the criterion of the effects; None for a model with
     user terms (a parameter file holds effects only) or a drive type of the file's own."""
-    if any(spec.label.startswith("term:") for spec in model.effects):
+    user = (terms.PREFIX, sensor_terms.PREFIX)
+    if any(spec.label.startswith(user) for spec in model.effects):
         return None
     config = dataclasses.replace(series.config, effects={spec.label: dict(spec.values)
                                                          for spec in model.effects})
