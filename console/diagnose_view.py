@@ -15,6 +15,7 @@ import numpy as np
 import viser
 
 SHOWN = 6   # candidates listed; the rest are in the daemon's document
+USER_TERMS = ("term:", "sensor:")   # a user term: a force (or a reading) with its formula
 
 
 def label_of(candidate: dict) -> str:
@@ -50,6 +51,22 @@ def candidate_html(rank: int, candidate: dict) -> str:
         f'{", ".join(f"{100 * r:.0f} %" for r in candidate.get("fold_reductions") or [])})</div>'
         f'<div style="font-size:0.8em">{html.escape(candidate.get("evidence") or "")}</div>'
         f'{alike}</div>')
+
+
+def unexplained_html(missing: dict) -> str:
+    """The unexplained part: where it lives, what it follows, its signature and the proposed
+    term with what it removes held out."""
+    proposal = missing.get("proposal") or {}
+    follows = ", ".join(missing.get("depends_on") or []) or "no single variable"
+    term = (f'<div>proposed: <code class="proposal">{html.escape(str(proposal["term"]))}'
+            f'</code> removes {100 * float(proposal.get("error_reduction") or 0):.0f} % of the '
+            f'held-out error</div>') if proposal.get("term") else \
+        "<div>no term of the library pays its way on held-out windows</div>"
+    return (f'<div class="unexplained" style="border-top:2px solid #c0392b;padding:4px 0">'
+            f'<div><b>Not in the vocabulary</b>: in {html.escape(str(missing.get("channel")))}'
+            f', following {html.escape(follows)}</div>'
+            f'<div style="font-size:0.8em">{html.escape(str(missing.get("signature") or ""))}'
+            f'</div>{term}</div>')
 
 
 class DiagnoseView:
@@ -88,9 +105,23 @@ class DiagnoseView:
                 self._handles.append(button)
             if not candidates:
                 self._handles.append(self.gui.add_markdown("No candidate left to try."))
+            self._show_unexplained(doc.get("unexplained"), in_model)
         self.experiment = separating_experiment(candidates)
         self.separating.visible = self.experiment is not None
         self._show_residual(doc, candidates[0] if candidates else None)
+
+    def _show_unexplained(self, missing: dict | None, in_model: list[str]) -> None:
+        """What no effect of the vocabulary explains, and the term proposed for it with an
+        Add button of its own (the term as `--model` takes it)."""
+        if not missing:
+            return
+        self._handles.append(self.gui.add_html(unexplained_html(missing)))
+        term = (missing.get("proposal") or {}).get("term")
+        if isinstance(term, str) and term.startswith(USER_TERMS):
+            button = self.gui.add_button("Add the proposed term", icon=viser.Icon.PLUS,
+                                         color="green", disabled=term in in_model)
+            button.on_click(lambda event: self.on_add(term))
+            self._handles.append(button)
 
     def _show_residual(self, doc: dict, top: dict | None) -> None:
         """The equation residual binned against the state the top candidate acts on: a

@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 import viser
 
-from antiswing.console.diagnose_view import DiagnoseView, describe_experiment
+from antiswing.console.diagnose_view import USER_TERMS, DiagnoseView, describe_experiment
 from antiswing.console.jobs import Tasks
 from antiswing.console.ladder import LadderView, Step, params_lines
 from antiswing.console.model_client import ModelApi
@@ -38,10 +38,20 @@ def effect_labels(effects: list[dict]) -> list[str]:
     return labels
 
 
+_SETTING = re.compile(r"^[A-Za-z_]\w*\s*=")   # `a=0.3[0,2]`: a user term's setting
+
+
 def split_terms(text: str) -> list[str]:
-    """The free-text entries (`term:…` formulas or NAME[:AXIS]), separated by semicolons or
-    new lines (a formula may hold commas)."""
-    return [entry.strip() for entry in re.split(r"[;\n]", text or "") if entry.strip()]
+    """The free-text entries (`term:…`/`sensor:…` formulas or NAME[:AXIS]), separated by
+    semicolons or new lines (a formula may hold commas); a piece that is a setting
+    (`NAME=START[LOW,HIGH]`) stays with the term before it, as `--model` reads it."""
+    entries: list[str] = []
+    for piece in (p.strip() for p in re.split(r"[;\n]", text or "")):
+        if piece and entries and _SETTING.match(piece) and entries[-1].startswith(USER_TERMS):
+            entries[-1] += f"; {piece}"
+        elif piece:
+            entries.append(piece)
+    return entries
 
 
 class ModelTab:
@@ -242,7 +252,10 @@ class ModelTab:
         self.tasks.start("diagnose", task)
 
     def add_effect(self, label: str) -> None:
-        """Add: the effect joins the model, is fitted, and the ladder grows a step."""
+        """Add: the effect (or the diagnosis' proposed term) joins the model, is fitted, and
+        the ladder grows a step. A term goes into the terms field, where the model keeps it."""
+        if label.startswith(USER_TERMS) and label not in split_terms(self.terms.value):
+            self.terms.value = "\n".join(split_terms(self.terms.value) + [label])
         try:
             recording, horizon = self._selected(), self.horizon.value
             model = self.full_model() + ([] if label in self.full_model() else [label])

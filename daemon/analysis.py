@@ -313,14 +313,14 @@ def shutdown() -> None:
         current.close()
 
 
-def workbench_job(action: str, path: str, model: str, horizon_s: float,
+def workbench_job(action: str, path: str, model: str | list[str], horizon_s: float,
                   progress: Callable[[str], None] | None = None) -> dict:
     """A workbench operation on a recording (runs in the worker): the CLI's --json document."""
     from antiswing.ident.workbench import on_recording
     return json_ready(on_recording(action, path, model, horizon_s, progress=progress))
 
 
-def workbench_json(action: str, path: str, model: str, horizon_s: float,
+def workbench_json(action: str, path: str, model: str | list[str], horizon_s: float,
                    progress: Callable[[str], None] | None = None) -> bytes:
     """workbench_job's document as JSON text (runs in the worker). A job's result is kept and
     served as these bytes: the daemon never builds, walks or serialises the document (a
@@ -330,7 +330,7 @@ def workbench_json(action: str, path: str, model: str, horizon_s: float,
     return json.dumps(document, allow_nan=False, separators=(",", ":")).encode()
 
 
-def crane_file_job(path: str, model: str, horizon_s: float) -> dict:
+def crane_file_job(path: str, model: str | list[str], horizon_s: float) -> dict:
     """The parameter file a fit of `model` learns from a recording (runs in the worker)."""
     from antiswing.ident.workbench import learnt_parameters
     return json_ready(learnt_parameters(path, model, horizon_s))
@@ -369,7 +369,7 @@ async def run(fn, *args, gone: Gone = None):
         raise
 
 
-async def workbench(action: str, path: Path, model: str, horizon_s: float,
+async def workbench(action: str, path: Path, model: str | list[str], horizon_s: float,
                     gone: Gone = None) -> dict:
     """`model compare|diagnose|fit` on a recording: the CLI's --json document."""
     return await run(workbench_job, action, str(path), model, horizon_s, gone=gone)

@@ -124,8 +124,9 @@ class JobBook:
         """Queue the workbench `action` on the recording at `path` (AnalysisBusyError when the
         worker's queue is full: nothing is recorded then)."""
         job = Job(secrets.token_hex(6), action, recording, model, horizon_s)
+        # the list whole: a user term's formula may hold commas
         job.work = analysis.worker().submit(analysis.workbench_json, action, str(path),
-                                            ",".join(model), horizon_s, on_progress=job.report)
+                                            list(model), horizon_s, on_progress=job.report)
         job.work.future.add_done_callback(lambda future: self._ended(job, future))
         with self._guard:
             self._jobs[job.id] = job

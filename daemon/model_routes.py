@@ -26,8 +26,10 @@ from antiswing.errors import (ConfigError, ConflictError, IdentificationError, I
 from antiswing.sim.effects import parse_effects
 
 MAX_MODEL_ITEMS = 32
-ModelItem = Annotated[str, Field(min_length=1, max_length=200,
-                                 description="an effect NAME[:AXIS] (or a term: formula)")]
+ModelItem = Annotated[str, Field(min_length=1, max_length=400,
+                                 description="an effect NAME[:AXIS], or a user term "
+                                             "term:CHANNEL:EXPRESSION or sensor:CHANNEL:EXPRESSION "
+                                             "with its settings")]
 ModelList = Annotated[list[ModelItem], Field(max_length=MAX_MODEL_ITEMS)]
 
 
@@ -48,15 +50,22 @@ class JobBody(schemas.Body):
     horizon_s: schemas.bounded(0.0, 600.0, "prediction horizon [s]", exclusive_low=True) = 1.0
 
 
+USER_TERMS = ("term:", "sensor:")   # a user term's formula: parsed by the workbench
+
+
 def checked_model(items: list[str]) -> list[str]:
     """The model list as given, refused now (422, field `model`) when the workbench would
-    refuse it: one entry per item, every effect and axis known."""
+    refuse it: one effect per item, every effect and axis known. A user term (`term:…`,
+    `sensor:…`, commas and all) is one item whose formula the workbench parses in the worker
+    (sympy stays out of the control loop's process): a mistake there fails the job, or the
+    crane file, in one line naming its position."""
+    effects = [item for item in items if not item.startswith(USER_TERMS)]
     for index, item in enumerate(items):
-        if "," in item:
+        if item in effects and "," in item:
             raise InputError(f"model: item {index} ({schemas.printable(item)[:40]!r}) holds a "
                              "comma; give one effect per item")
     try:
-        parse_effects(",".join(items))
+        parse_effects(",".join(effects))
     except InputError as exc:
         raise InputError(f"model: {exc}") from None
     return items
@@ -140,7 +149,7 @@ def _crane_routes(app: FastAPI, service: CraneService, cranes: CraneFiles, token
         path = finished_recording(service, body.recording)
         model = checked_model(body.model)
         try:
-            learnt = await analysis.run(analysis.crane_file_job, str(path), ",".join(model),
+            learnt = await analysis.run(analysis.crane_file_job, str(path), list(model),
                                         body.horizon_s, gone=request.is_disconnected)
         except (RecordingError, IdentificationError) as exc:
             exc.field = "horizon_s" if str(exc).startswith("horizon_s") else "recording"

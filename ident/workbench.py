@@ -633,12 +633,12 @@ def _loaded(paths: Sequence, model: str, horizon_s: float,
     return each, specs
 
 
-def learnt_parameters(path, model: str, horizon_s: float = DEFAULT_HORIZON_S,
+def learnt_parameters(path, model: str | Sequence[str], horizon_s: float = DEFAULT_HORIZON_S,
                       progress: Progress = None) -> dict:
     """A parameter file learnt from a recording: the recording's own (its sidecar's) with the
     model's effects fitted and written into its `effects` section, as `parameters`; the fitted
     values with their standard errors and the fit they give beside it."""
-    if not (model or "").strip():
+    if not "".join([model] if isinstance(model, str) else model or ()).strip():
         raise InputError("model: give the effects to fit, NAME[:AXIS],...")
     series, specs = prepared([path], model, horizon_s)
     fitted, params = fitted_model(series, specs, horizon_s, progress)

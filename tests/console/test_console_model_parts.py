@@ -13,7 +13,7 @@ import pytest
 
 from antiswing.console.client import refusal_error
 from antiswing.console.diagnose_view import (candidate_html, residual_key,
-                                             separating_experiment)
+                                             separating_experiment, unexplained_html)
 from antiswing.console.jobs import Tasks, progress_fraction
 from antiswing.console.ladder import params_lines
 from antiswing.console.model_plots import fit_numbers_html, ladder_lines, worst_mask
@@ -119,6 +119,21 @@ def test_effect_labels_and_terms():
                           {"effect": "cable_length", "axes": []}]) == \
         ["rail_tilt:x", "cable_length"]
     assert split_terms(" term: a*x, b ; stiction:x\n") == ["term: a*x, b", "stiction:x"]
+    # a term's settings stay with it, as --model reads them
+    assert split_terms("term:x:a*sin(2*pi*x/w + p); a=0.3[0,2]; w=0.08\nstiction:x;"
+                       "sensor:phi:(1 + k)*phi; k=0.1") == [
+        "term:x:a*sin(2*pi*x/w + p); a=0.3[0,2]; w=0.08", "stiction:x",
+        "sensor:phi:(1 + k)*phi; k=0.1"]
+
+
+def test_the_unexplained_part_shows_where_it_lives_and_the_proposed_term():
+    block = unexplained_html({"channel": "x", "depends_on": ["x", "x_dot"],
+                              "signature": "a trolley force that repeats every 0.080 m <of>",
+                              "proposal": {"term": "term:x:a*sin(2*pi*x/w + p); a=0.3",
+                                           "error_reduction": 0.91}})
+    assert "in x, following x, x_dot" in block and "&lt;of&gt;" in block
+    assert "term:x:a*sin(2*pi*x/w + p); a=0.3</code> removes 91 %" in block
+    assert "no term of the library" in unexplained_html({"channel": "phi", "proposal": None})
 
 
 @pytest.mark.parametrize("progress, fraction", [

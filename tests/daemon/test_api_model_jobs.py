@@ -136,3 +136,20 @@ def test_job_refusals_name_the_field(api):
     assert job["state"] == "failed" and job["error"]["field"] == "horizon_s"
     assert job["error"]["status"] == 422 and "two windows" in job["error"]["detail"]
     assert str(service.recorder.data_dir) not in job["error"]["detail"]
+
+
+def test_user_terms_are_items_of_their_own_commas_and_all(api):
+    """Two user terms, each with settings that hold commas, and an effect: fitted together
+    (the daemon used to join the list with commas and refuse every `term:` as an unknown
+    effect); a formula with a mistake fails the job in one line naming its position."""
+    _, client = api
+    model = ["stiction:x", "term:x:c*tanh(x_dot/0.02); c=0.0[-2,2]",
+             "sensor:phi:(1 + k)*phi; k=0[-0.5,0.5]"]
+    job = wait_job(client, start(client, "fit", model))
+    assert job["state"] == "done", job["error"]
+    assert len(job["result"]["model"]) == 3
+    assert any(name.startswith("term:x") for name in job["result"]["params"])
+    assert any(name.startswith("sensor:phi") for name in job["result"]["params"])
+    bad = wait_job(client, start(client, "fit", ["term:x:c*sin(x_dot"]))
+    assert bad["state"] == "failed" and bad["error"]["field"] == "model"
+    assert bad["error"]["status"] == 422 and "at character" in bad["error"]["detail"], bad["error"]
