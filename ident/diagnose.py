@@ -33,7 +33,8 @@ import numpy as np
 from scipy.stats import f as f_dist
 
 from antiswing.ident import evidence, plausibility
-from antiswing.ident.fitting import MAX_FIT_WINDOWS, FitResult, fit, informative, spread_out
+from antiswing.ident.fitting import (MAX_FIT_WINDOWS, FitResult, best_starts, fit, informative,
+                                     spread_out)
 from antiswing.ident.objective import Free, Objective, channel_spread, normalised_error
 from antiswing.ident.predict import channel_dict, Windows, fit_percent
 from antiswing.ident.series import Series
@@ -57,7 +58,6 @@ MAX_JOINT = 4
 # Look-alikes are compared fitted on this many windows spread over the recording
 # (_settle_lookalikes): a 40 s stretch of excitation, the cost of two ordinary fits
 WHOLE_FIT_WINDOWS = 40
-WHOLE_FIT_SPREAD = (0.97, 1.03)   # further starts of the refitted effects (_whole_fit_sse)
 # A fit's scan of parameters the Jacobian cannot see (fitting.polish) is judged on this many
 # windows spread over its fold besides its own: a scan costs one evaluation, not a fit
 SCAN_WINDOWS = 40
@@ -213,29 +213,54 @@ def _mark_lookalikes(ranked: list[Scored]) -> None:
                 other.lookalikes.append(first.spec.label)
 
 
-def _whole_fit_sse(series: Series, model: CraneModel, refit: tuple[EffectSpec, ...],
-                   item: Scored, shared: list[np.ndarray], wins: Windows, spread: np.ndarray
-                   ) -> np.ndarray:
-    """Per-window SSE of `item` fitted on the whole recording together with the model's
-    fitted effects `refit`, scored on every window. Those effects start from each of `shared`
-    (their values in the joint rescorings of the look-alikes) and from their own values a few
-    per cent either way: with friction that sticks at reversals the prediction error is rough
-    at that scale, and least squares stops in whichever dent it starts in (a delay started
-    from its own joint values ended 20 % worse than from a start 2 % away)."""
-    rest = _without(model, refit)
-    free = Free((*refit, item.spec))
-    own = Free(item.refitted or refit).values()
-    around = [own, *shared, *(own * f for f in WHOLE_FIT_SPREAD)] if refit else [own]
-    starts = [np.concatenate([values, item.theta]) for values in around]
-    starts = [np.clip(start, free.low, free.high) for start in starts]
-    # spread over the record, not the worst windows: the look-alikes are fitted and compared
-    # where the recording is, not where the model without them fails most
+def _whole_objective(series: Series, model: CraneModel, refit: tuple[EffectSpec, ...],
+                     item: Scored, wins: Windows, spread: np.ndarray) -> Objective:
+    """`item` and the model's fitted effects `refit` free, on windows spread over the record,
+    not the worst ones: look-alikes are fitted and compared where the recording is, not where
+    the model without them fails most."""
     every = Windows(wins.starts[::max(1, -(-len(wins.starts) // WHOLE_FIT_WINDOWS))],
                     wins.length)
-    result = fit(series, Objective(series, rest, free, every, spread), starts[0],
-                 hints=starts[1:])
-    sse, _ = base_scores(series, rest.with_effects(result.specs), wins, spread)
-    return sse
+    return Objective(series, _without(model, refit), Free((*refit, item.spec)), every, spread)
+
+
+def _whole_fit(series: Series, objective: Objective, refit: tuple[EffectSpec, ...],
+               item: Scored, shared: list[np.ndarray]) -> FitResult:
+    """`item` fitted on the whole recording together with the model's fitted effects `refit`.
+    Those effects start from their values in its joint rescoring, from each of `shared` (their
+    values in the other look-alikes' rescorings) and from a cloud of points about the first
+    (fitting.best_starts): with friction that sticks at reversals the prediction error is
+    rough, and least squares stops in whichever dent it starts in (a delay started from its
+    own joint values ended 20 % worse than from a start 2 % away)."""
+    free = objective.free
+    own = Free(item.refitted or refit).values()
+    starts = [np.clip(np.concatenate([values, item.theta]), free.low, free.high)
+              for values in [own, *shared]]
+    best = best_starts(objective, starts)
+    return fit(series, objective, best[0], hints=best[1:])
+
+
+def _whole_fits(series: Series, model: CraneModel, refit: tuple[EffectSpec, ...],
+                group: list[Scored], wins: Windows, spread: np.ndarray) -> dict:
+    """id(item) -> per-window SSE of each of `group` fitted on the whole recording, scored on
+    every window. The look-alikes share the model's effects, and where one's fit left those is
+    a start for the others' too (a second round): on a 30 s recording with Stribeck friction
+    and the 10 ms delay, the delay's fit stopped on a ledge of the friction's error 1.5× above
+    the valley the lag's fit had found, and from there it ends 15 % below the lag."""
+    objectives = {id(item): _whole_objective(series, model, refit, item, wins, spread)
+                  for item in group}
+    shared = [Free(item.refitted).values() for item in group if item.refitted]
+    fits = {id(item): _whole_fit(series, objectives[id(item)], refit, item, shared)
+            for item in group}
+    n = len(Free(refit).names)
+    for item in group if refit else ():
+        own = fits[id(item)]
+        starts = [np.concatenate([fits[id(other)].theta[:n], own.theta[n:]])
+                  for other in group if other is not item]
+        again = fit(series, objectives[id(item)], starts[0], hints=starts[1:])
+        fits[id(item)] = min(own, again, key=lambda result: result.cost)
+    rest = _without(model, refit)
+    return {key: base_scores(series, rest.with_effects(result.specs), wins, spread)[0]
+            for key, result in fits.items()}
 
 
 def _settle_lookalikes(series: Series, model: CraneModel, refit: tuple[EffectSpec, ...],
@@ -264,9 +289,7 @@ def _settle_lookalikes(series: Series, model: CraneModel, refit: tuple[EffectSpe
     if progress:
         progress(f"comparing {top.spec.label} with {', '.join(r.spec.label for r in rivals)} "
                  "on the whole recording")
-    shared = [Free(item.refitted).values() for item in [top, *rivals] if item.refitted]
-    sse = {id(item): _whole_fit_sse(series, model, refit, item, shared, wins, spread)
-           for item in [top, *rivals]}
+    sse = _whole_fits(series, model, refit, [top, *rivals], wins, spread)
     best = min([top, *rivals], key=lambda item: sse[id(item)].sum())
     for item in [top, *rivals]:
         if item is not best:

@@ -18,6 +18,7 @@ import dataclasses
 import numpy as np
 from numba import njit
 from scipy.optimize import least_squares
+from scipy.stats import qmc
 
 from antiswing.ident.objective import Free, Objective
 from antiswing.ident.predict import STANDSTILL, Windows, applied_voltage, restart_states
@@ -329,6 +330,33 @@ def spread_out(wins: Windows, count: int) -> Windows:
         return wins
     pick = np.unique(np.linspace(0, len(wins.starts) - 1, count).round().astype(int))
     return Windows(wins.starts[pick], wins.length)
+
+
+# Starts sampled about a fit's own (best_starts): a quasi-random cloud this many points strong,
+# each parameter within this fraction of its size either way
+CLOUD_POINTS = 16
+CLOUD_RADIUS = 0.1
+
+
+def best_starts(objective: Objective, starts: list[np.ndarray], keep: int = 3) -> list[np.ndarray]:
+    """The `keep` best of `starts` and of a cloud of CLOUD_POINTS about the first (a Sobol
+    sequence, each parameter within CLOUD_RADIUS of its size, max(|value|, typical)), by their
+    cost, all judged in one batched evaluation; best first.
+
+    Where friction sticks or slips the prediction error is piecewise smooth: a slightly
+    higher Stribeck level or speed makes the trolley stick at a reversal it slid through, and
+    the error jumps. Least squares stops at the first such wall (the delay and a motor lag,
+    each fitted with Stribeck friction on a 60 s recording, ended 1.8× and 1.4× above the
+    valley floor that a start 5-10 % away reaches), and which of two look-alikes a
+    comparison prefers then depends on which fit was luckier."""
+    free = objective.free
+    centre = starts[0]
+    size = np.maximum(np.abs(centre), free.scale)
+    unit = qmc.Sobol(len(centre), seed=0).random(CLOUD_POINTS) * 2.0 - 1.0
+    cloud = np.clip(centre + CLOUD_RADIUS * size * unit, free.low, free.high)
+    trials = np.vstack([*starts, cloud])
+    order = np.argsort(objective.window_sse(trials).sum(axis=1), kind="stable")
+    return [trials[k] for k in order[:keep]]
 
 
 def _refined(objective: Objective, start: np.ndarray, scan: Objective | None = None
