@@ -275,9 +275,11 @@ def _settle_lookalikes(series: Series, model: CraneModel, refit: tuple[EffectSpe
     43 % of the error on top of Stribeck, the lag 1 % more, because each fold refitted the
     friction on ten windows and left it 2 % off, which the lag's rounder response covered a
     little better. Fitted on the whole recording both put the friction right, and the delay
-    is the better of the two (paired t 2.6 and 3.4 on two noise seeds; with a hidden 10 ms lag
-    instead, the lag is, or the two tie). The held-out score stays each one's evidence against
-    the model; this only orders look-alikes, each still names the other."""
+    is the better of the two (on 30 and 60 s recordings, seeds 1-4, the delay fits 10-35 %
+    better; with a hidden 10 ms lag instead, the lag, but on one seed of 30 s the two fitted
+    within 2 % of each other from the truth itself: a tie the step test must settle). Only
+    if both fits reach their valleys (_whole_fits). The held-out score stays each one's
+    evidence against the model; this only orders look-alikes, each still names the other."""
     significant = [item for item in ranked if item.significant]
     if not significant or not significant[0].lookalikes:
         return

@@ -332,9 +332,10 @@ def spread_out(wins: Windows, count: int) -> Windows:
     return Windows(wins.starts[pick], wins.length)
 
 
-# Starts sampled about a fit's own (best_starts): a quasi-random cloud this many points strong,
+# Starts sampled about a fit's own (best_starts): a quasi-random cloud this many points strong
+# (16 left the delay of the 30 s case in tests/ident/test_wb_lookalike_fits.py on its ledge),
 # each parameter within this fraction of its size either way
-CLOUD_POINTS = 16
+CLOUD_POINTS = 32
 CLOUD_RADIUS = 0.1
 
 
