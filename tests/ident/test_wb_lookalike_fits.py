@@ -4,14 +4,15 @@ each must reach its valley, not the first ledge of the friction's rough error.
 With Stribeck friction the prediction error is piecewise smooth: a slightly higher Stribeck
 level or speed makes the trolley stick at a reversal it slid through, and the error jumps.
 On top of Stribeck, a delay and a motor lag are look-alikes; each is fitted with the friction
-from where its joint held-out rescoring left it (a few per cent off). Each case below was
-ordered wrongly before:
+from where its joint held-out rescoring left it (a few per cent off):
 
 - 60 s, 10 ms delay hidden (the bench's case): from those starts least squares left the delay
-  on a ledge, 2.4× above the valley, and the luckier lag came first. A cloud of starts about
-  the start (fitting.best_starts) reaches the valley.
-- 30 s, delay hidden, seed 2: even from the cloud the delay stopped 1.5× above the valley the
-  lag's fit had found for the friction; started there too (the second round), it wins.
+  on a ledge, 1.8× above the valley (whole-recording error 14.9e-5 against the lag's 13.2e-5),
+  and the luckier lag came first. A cloud of starts about the start (fitting.best_starts)
+  reaches the valley: 8.4e-5 against 13.0e-5.
+- 30 s, delay hidden, seed 2: from the cloud alone (of 16 points) the delay stopped 1.5×
+  above the valley the lag's fit had found for the friction; started there too (the second
+  round of diagnose._whole_fits), it wins.
 - 30 s, 10 ms lag hidden: the symmetric check, the lag must stay ahead (the search is not a
   preference for the delay).
 
