@@ -9,6 +9,9 @@ service), `ident` (the model workbench) and `console`. docs/architecture.md maps
 __version__ = "0.1.0"
 
 from antiswing.exports import lazy as _lazy  # noqa: E402  (after __version__: modules read it)
+from antiswing.kernel_cache import configure as _configure_kernel_cache  # noqa: E402
+
+_configure_kernel_cache()   # before any room imports numba (antiswing/kernel_cache.py: why)
 
 _PUBLIC = {
     "CraneConfig": "config", "load_config": "config", "loads_config": "config",
