@@ -277,6 +277,12 @@ def unexplained_part(series: Series, model: CraneModel, wins, spread: np.ndarray
     return ux.analyse(series, model, wins, pred, ratio, propose=propose), floor, white
 
 
+def with_model_effects(config, model: CraneModel):
+    """The parameter file with `model`'s effects, at their values, as its `effects` section."""
+    return dataclasses.replace(config, effects={spec.label: dict(spec.values)
+                                                for spec in model.effects})
+
+
 def file_values_check(series: Series, model: CraneModel, horizon_s: float) -> dict | None:
     """calibrate.file_values_check of the model as it stands (the parameter file with the
     model's fitted effects), judged by the criterion of the effects; None for a model with
@@ -284,9 +290,8 @@ def file_values_check(series: Series, model: CraneModel, horizon_s: float) -> di
     user = (terms.PREFIX, sensor_terms.PREFIX)
     if any(spec.label.startswith(user) for spec in model.effects):
         return None
-    config = dataclasses.replace(series.config, effects={spec.label: dict(spec.values)
-                                                         for spec in model.effects})
-    check = calibrate.file_values_check(calibrate.with_config(series, config), horizon_s)
+    check = calibrate.file_values_check(
+        calibrate.with_config(series, with_model_effects(series.config, model)), horizon_s)
     if check is None:
         return None
     check["significant"] = bool(check["changed"] and check["error_reduction"] >= dg.MIN_REDUCTION
@@ -643,8 +648,7 @@ def learnt_parameters(path, model: str | Sequence[str], horizon_s: float = DEFAU
     series, specs = prepared([path], model, horizon_s)
     fitted, params = fitted_model(series, specs, horizon_s, progress)
     summary, _ = _prediction_summary(series, fitted, horizon_s)
-    learnt = dataclasses.replace(series.config, recording={},
-                                 effects={spec.label: dict(spec.values) for spec in fitted.effects})
+    learnt = dataclasses.replace(with_model_effects(series.config, fitted), recording={})
     return {"parameters": learnt.to_dict(), "model": fitted.labels, "fitted": params,
             "fit_percent": summary["fit_percent"],
             "normalised_error": summary["normalised_error"]}
