@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from antiswing.config import CraneConfig, default_config
+from antiswing.config import CraneConfig
 from antiswing.control import excitation, swing_margin
 from antiswing.control import paper_numbers as paper
 from antiswing.control import trajectory
@@ -96,7 +96,7 @@ def _check_room_to_stop(axis: str, profile, decel: float, safety: Safety) -> Non
 
 
 def plan_identification(req: Mapping[str, Any], x0: float, gamma0: float, safety: Safety,
-                        config: CraneConfig | None = None):
+                        config: CraneConfig):
     """The excitation about the current position, refused if it leaves the limits: the
     paper's (39), (41) on the requested axes, or a shape of `excitation` (control/excitation)
     on the one axis requested. Its swing is designed afterwards (design_identification)."""
@@ -114,8 +114,7 @@ def plan_identification(req: Mapping[str, Any], x0: float, gamma0: float, safety
         if len(axes) != 1:
             raise InputError(f"axes: a {shape['shape']} excitation moves one axis, got "
                              f"{', '.join(axes)}")
-        motion = excitation.shaped(shape, axes[0], x0, gamma0, duration,
-                                   (config or default_config()).crane)
+        motion = excitation.shaped(shape, axes[0], x0, gamma0, duration, config.crane)
     x_lo, x_hi, g_lo, g_hi = motion.extent()
     safety.check_travel(x_lo, x_hi, g_lo, g_hi, field_x="axes", field_gamma="axes")
     return motion

@@ -59,13 +59,14 @@ def test_refused_plans_name_the_field(req, error, words):
 
 
 def test_identification_needs_room_for_the_excitation():
-    motion = plan_identification({"axes": ["x", "gamma"], "duration_s": 12}, 0.6, 0.0, SAFETY)
+    motion = plan_identification({"axes": ["x", "gamma"], "duration_s": 12}, 0.6, 0.0, SAFETY,
+                                 CONFIG)
     t = np.linspace(0, 12, 1201)
     xs = [motion.reference(tk).x for tk in t]
     lo, hi, _, _ = motion.extent()
     assert lo <= min(xs) and max(xs) <= hi and hi - lo == pytest.approx(0.84)
     with pytest.raises(InfeasibleError, match="axes"):
-        plan_identification({"axes": ["x"]}, 0.3, 0.0, SAFETY)
+        plan_identification({"axes": ["x"]}, 0.3, 0.0, SAFETY, CONFIG)
 
 
 def test_excitation_rate_is_the_derivative_of_its_shape():
